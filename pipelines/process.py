@@ -19,6 +19,7 @@ import shutil
 import sys
 import time
 from collections import defaultdict
+from collections.abc import Collection
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -241,8 +242,9 @@ def _replace_output(stage: Path, target: Path, report: Report) -> None:
 
 def process_subject(folder: Path, out: Path, ms: MarkerSet, report: Report,
                     truth: Path | None = None, options: Options = Options(),
-                    folder_named_by_id: bool = True) -> None:
-    """Process one cyclist's folder into out/<id>/, replacing its earlier output as a whole.
+                    folder_named_by_id: bool = True, nodes: int = P.NODES) -> None:
+    """Process one cyclist's folder into out/<id>/ on a grid of `nodes` intervals, replacing its
+    earlier output as a whole.
     Failures are recorded in `report` (file named), never raised. In a --raw folder each
     cyclist's folder carries its id (`folder_named_by_id`), so a subject file copied from another
     cyclist is caught; a single named folder (the real cyclist of reference_data/) need not."""
@@ -264,9 +266,9 @@ def process_subject(folder: Path, out: Path, ms: MarkerSet, report: Report,
     try:
         if subject.opensim_only:  # OpenSim route: IK + loads + scaled model, no static trial
             from pipelines.process_opensim import process_opensim_subject
-            process_opensim_subject(subject, stage, report)
+            process_opensim_subject(subject, stage, report, nodes)
         else:
-            _process_subject(subject, subject_file, stage, ms, report, truth, options)
+            _process_subject(subject, subject_file, stage, ms, report, truth, options, nodes)
     except Exception as exc:  # noqa: BLE001 - one cyclist's fault never ends the run
         report.failed[f"{sid} (all trials)"] = f"{subject_file.parent}: unexpected {type(exc).__name__}: {exc}"
     finally:
@@ -274,7 +276,7 @@ def process_subject(folder: Path, out: Path, ms: MarkerSet, report: Report,
 
 
 def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, report: Report,
-                     truth: Path | None, options: Options) -> None:
+                     truth: Path | None, options: Options, nodes: int = P.NODES) -> None:
     t0 = time.perf_counter()
     sid = subject.id
     checks = Checks(options.allow)
@@ -348,7 +350,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
             checks.enforce(PL.check_ik_residual(tk.marker_rms_by_name, rec.path))
             t0 = report.timed("IK + ID", t0)
             index, bounds = choose_cycle(tk, rec.path)
-            grid = grid_table(tk, model, bounds)
+            grid = grid_table(tk, model, bounds, nodes)
             c = trial.condition
             # measured, and checked against the label (the right pedal's torque twice over: the
             # conditions are whole-crank torques, the lab records one pedal)
@@ -359,7 +361,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
             meta = {"subject": sid, "trial": label, "task": "pedalling", "source": str(rec.path),
                     "cadence_rpm": c.cadence_rpm, "torque_nm": c.torque_nm, "power_w": c.power_w,
                     "cycle_index": index, "cycle_start_s": bounds[0], "cycle_end_s": bounds[1],
-                    "duration_s": bounds[1] - bounds[0], "nodes": P.NODES,
+                    "duration_s": bounds[1] - bounds[0], "nodes": nodes,
                     "crank_length_m": float(tk.circle.radius),
                     "pedal_distance_m": 2 * math.pi * float(tk.circle.radius),
                     "model_mass_kg": model.mass, "mtu_scale": model.mtu_scale,
@@ -379,10 +381,10 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
             del checks.overridden[n_overridden:]
     if sid == P.ISOMETRIC_CYCLIST:
         try:
-            tk = isometric_trial(model, _static_hip(model, static, ms))
+            tk = isometric_trial(model, _static_hip(model, static, ms), nodes)
             grid = grid_table(tk, model, (0.0, P.ISOMETRIC_DURATION_S))
             meta = {"subject": sid, "trial": "isometric", "task": "isometric",
-                    "duration_s": P.ISOMETRIC_DURATION_S, "nodes": P.NODES,
+                    "duration_s": P.ISOMETRIC_DURATION_S, "nodes": nodes,
                     "peak_external_force_n": isometric_peak_force(model), "pedal_distance_m": 0.0,
                     "model_mass_kg": model.mass, "mtu_scale": model.mtu_scale,
                     "model_file": f"{sid}_model.json"}
@@ -406,7 +408,12 @@ def _static_hip(model, static, ms) -> np.ndarray:
 
 
 def process_all(raw: Path, out: Path, truth: Path | None = None,
-                marker_set: Path | None = None, options: Options = Options()) -> Report:
+                marker_set: Path | None = None, options: Options = Options(),
+                nodes: int = P.NODES, cyclists: Collection[str] | None = None) -> Report:
+    """Process every cyclist folder of `raw` (or only the folders named in `cyclists`) into
+    `out`, each trial's cycle on `nodes` + 1 grid points (settings.NODES by default)."""
+    if int(nodes) != nodes or nodes < 2:
+        raise ValueError(f"nodes = {nodes!r}: give a whole number of grid intervals, at least 2")
     ms = load_marker_set(marker_set) if marker_set else load_marker_set()
     if ms.side != "right":
         raise ValueError(f"marker set {ms.name}: side {ms.side!r}; the model is a right leg: "
@@ -414,12 +421,17 @@ def process_all(raw: Path, out: Path, truth: Path | None = None,
     Checks(options.allow)  # unknown --allow names are an error before anything runs
     report = Report()
     folders = sorted(p.parent for p in raw.glob("*/*_subject.json"))
+    if cyclists is not None:
+        missing = set(cyclists) - {f.name for f in folders}
+        if missing:
+            raise FileNotFoundError(f"{raw}: no folders of the cyclists {', '.join(sorted(missing))}")
+        folders = [f for f in folders if f.name in cyclists]
     if not folders:
         raise FileNotFoundError(f"{raw}: no cyclist folders with a *_subject.json; run the "
                                 "virtual lab (python -m pipelines.virtual_lab) or point --raw "
                                 "at your recordings (docs/virtual-lab.md)")
     for folder in folders:
-        process_subject(folder, out, ms, report, truth, options)
+        process_subject(folder, out, ms, report, truth, options, nodes=int(nodes))
     write_text_atomic(out / "processing_report.json", report.to_json())
     return report
 
@@ -458,11 +470,13 @@ def main(argv=None) -> int:
     ap.add_argument("--rotate-lab", action="store_true",
                     help="rotate recordings whose lab frame is not x forward / y up into it "
                     "(measured from the static trial and the crank; the report says so)")
+    ap.add_argument("--nodes", type=int, default=P.NODES,
+                    help=f"grid intervals of each trial's cycle (default {P.NODES}, the study's)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     try:
         report = process_all(args.raw, args.out, args.truth, args.marker_set,
-                             Options(frozenset(args.allow), args.rotate_lab))
+                             Options(frozenset(args.allow), args.rotate_lab), nodes=args.nodes)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

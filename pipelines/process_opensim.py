@@ -16,7 +16,8 @@ from pipelines.recordings import RecordingError
 from pipelines.recordings.subject import Subject
 
 
-def trial_meta(subject: Subject, trial, route, index: int, bounds, measured: dict) -> dict:
+def trial_meta(subject: Subject, trial, route, index: int, bounds, measured: dict,
+               nodes: int = P.NODES) -> dict:
     tk, model = route.tk, route.model
     return {"subject": subject.id, "trial": trial.label, "task": "pedalling", "route": "opensim",
             "source": ", ".join(route.info["source_files"]), **measured,
@@ -24,14 +25,14 @@ def trial_meta(subject: Subject, trial, route, index: int, bounds, measured: dic
             "cadence_label_rpm": trial.condition.cadence_rpm if trial.condition else None,
             "torque_label_nm": trial.condition.torque_nm if trial.condition else None,
             "cycle_index": index, "cycle_start_s": bounds[0], "cycle_end_s": bounds[1],
-            "duration_s": bounds[1] - bounds[0], "nodes": P.NODES,
+            "duration_s": bounds[1] - bounds[0], "nodes": nodes,
             "crank_length_m": float(tk.circle.radius),
             "pedal_distance_m": 2 * np.pi * float(tk.circle.radius),
             "model_mass_kg": model.mass, "mtu_scale": model.mtu_scale,
             "model_file": f"{subject.id}_model.json", "opensim_route": route.info}
 
 
-def process_opensim_subject(subject: Subject, out: Path, report) -> None:
+def process_opensim_subject(subject: Subject, out: Path, report, nodes: int = P.NODES) -> None:
     """Every trial of an OpenSim-route cyclist, written into `out` (the cyclist's folder). The leg model comes from the first trial's scaled
     model (`<id>_model.json`); a trial with another model file is refused (one cyclist, one model)."""
     from pipelines.process import _write_trial, add_ankle_checks
@@ -63,8 +64,8 @@ def process_opensim_subject(subject: Subject, out: Path, report) -> None:
             if not saved:
                 save_model(route.model, out / f"{sid}_model.json")
                 saved = True
-            grid = grid_table(route.tk, route.model, bounds)
-            meta = trial_meta(subject, trial, route, index, bounds, measured) | {"warnings": warnings}
+            grid = grid_table(route.tk, route.model, bounds, nodes)
+            meta = trial_meta(subject, trial, route, index, bounds, measured, nodes) | {"warnings": warnings}
             meta = add_ankle_checks(meta, grid, out / f"{name}.csv", P.OPENSIM_ANKLE_SUPPORT)
             _write_trial(out, name, grid, meta)
             report.processed.append(name)

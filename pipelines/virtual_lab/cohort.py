@@ -30,6 +30,45 @@ class Cyclist:
     ankle_range: float       # rad, its range over the cycle
 
 
+@dataclass(frozen=True)
+class LabOverrides:
+    """Deliberate departures from the lab's movement settings, for the robustness sweeps
+    (pipelines/robustness_inputs.py). None keeps the setting; the default changes nothing.
+
+    ankle_range: rad, every cyclist's ankle dorsiflexion range over the cycle, about the same
+        mid-range (settings.ANKLE_MID), instead of the per-cyclist draw from settings.ANKLE_RANGE
+        (the draw is still made, so every other random choice stays the same).
+    knee_range: rad, the knee flexion range the saddle fit aims at, alone, instead of
+        settings.KNEE_TARGETS_DEG; where the rigid leg cannot reach it, the saddle goes where
+        its range comes closest (the achieved range is recorded in the lab's stamp).
+    """
+
+    ankle_range: float | None = None
+    knee_range: float | None = None
+
+    def __post_init__(self):
+        for name in ("ankle_range", "knee_range"):
+            v = getattr(self, name)
+            if v is not None and not (0.0 < v < math.pi):
+                raise ValueError(f"LabOverrides.{name} = {v!r} rad: give a range between 0 and "
+                                 "pi rad (convert degrees with math.radians)")
+
+    @property
+    def is_default(self) -> bool:
+        return self.ankle_range is None and self.knee_range is None
+
+    def knee_targets(self) -> dict[str, tuple[float, float]]:
+        """The saddle fit's targets, deg (knee_misfit)."""
+        if self.knee_range is None:
+            return S.KNEE_TARGETS_DEG
+        return {"range": (math.degrees(self.knee_range),) * 2}
+
+    def to_json(self) -> dict[str, float]:
+        """The overrides that are set, in degrees (empty for the default lab)."""
+        return {f"{k}_deg": math.degrees(v) for k, v in
+                (("ankle_range", self.ankle_range), ("knee_range", self.knee_range)) if v is not None}
+
+
 def _standardised(rng: np.random.Generator, n: int) -> np.ndarray:
     """n draws rescaled to sample mean 0 and sample s.d. 1, so the cohort has the study's
     mean and s.d. exactly."""
@@ -86,25 +125,27 @@ def knee_over_cycle(hip: np.ndarray, leg: Leg, crank_length: float, ankle_mid: f
     return knee
 
 
-def knee_misfit(knee: np.ndarray) -> float:
+def knee_misfit(knee: np.ndarray, targets: dict[str, tuple[float, float]] = S.KNEE_TARGETS_DEG) -> float:
     """Sum of squared distances (deg^2) of the knee's least and greatest flexion and its range
-    from the published intervals (settings.KNEE_TARGETS_DEG); zero inside an interval."""
+    from the target intervals (deg; the published ones, settings.KNEE_TARGETS_DEG, unless an
+    override gives others); zero inside an interval."""
     q = np.degrees(knee)
     values = {"least": q.min(), "greatest": q.max(), "range": np.ptp(q)}
     total = 0.0
-    for name, (lo, hi) in S.KNEE_TARGETS_DEG.items():
+    for name, (lo, hi) in targets.items():
         total += max(lo - values[name], 0.0, values[name] - hi) ** 2
     return float(total)
 
 
-def fit_saddle(leg: Leg, crank_length: float, ankle_mid: float, ankle_range: float) -> np.ndarray:
+def fit_saddle(leg: Leg, crank_length: float, ankle_mid: float, ankle_range: float,
+               targets: dict[str, tuple[float, float]] = S.KNEE_TARGETS_DEG) -> np.ndarray:
     """Hip centre (x, y) from the crank centre on the seat-tube line, at the distance whose knee
-    comes closest to the published knee angles (knee_misfit): a grid from half the leg's length
+    comes closest to the target knee angles (knee_misfit): a grid from half the leg's length
     out to where it can no longer reach every crank angle, then refined around its best point."""
     u = np.array([-math.cos(S.SEAT_TUBE_ANGLE), math.sin(S.SEAT_TUBE_ANGLE)])
 
     def misfit(d: float) -> float:
-        return knee_misfit(knee_over_cycle(d * u, leg, crank_length, ankle_mid, ankle_range))
+        return knee_misfit(knee_over_cycle(d * u, leg, crank_length, ankle_mid, ankle_range), targets)
 
     grid, costs = [], []
     d = 0.5 * (leg.thigh_length + leg.shank_length)
@@ -123,8 +164,14 @@ def fit_saddle(leg: Leg, crank_length: float, ankle_mid: float, ankle_range: flo
     return float(best.x) * u
 
 
-def make_cohort(rng: np.random.Generator) -> list[Cyclist]:
-    """Three cyclists with the study's mean and s.d. of height and mass (taller, heavier)."""
+def cohort_ids() -> list[str]:
+    """The cyclists' ids, C01 to C03 (make_cohort), without drawing the cohort."""
+    return [f"C{i + 1:02d}" for i in range(S.N_CYCLISTS)]
+
+
+def make_cohort(rng: np.random.Generator, overrides: LabOverrides = LabOverrides()) -> list[Cyclist]:
+    """Three cyclists with the study's mean and s.d. of height and mass (taller, heavier), and
+    the movement settings' `overrides` (the same random draws either way)."""
     heights = np.sort(S.HEIGHT_MEAN_M + S.HEIGHT_SD_M * _standardised(rng, S.N_CYCLISTS))
     masses = np.sort(S.MASS_MEAN_KG + S.MASS_SD_KG * _standardised(rng, S.N_CYCLISTS))
     order = rng.permutation(S.N_CYCLISTS)  # ids do not give away the height order
@@ -135,11 +182,21 @@ def make_cohort(rng: np.random.Generator) -> list[Cyclist]:
         leg, L_f, h_a = female_leg(h, m)
         crank = crank_length_for(h)
         a_range = float(rng.uniform(*S.ANKLE_RANGE))
-        hip_xy = fit_saddle(leg, crank, S.ANKLE_MID, a_range)
+        if overrides.ankle_range is not None:
+            a_range = float(overrides.ankle_range)
+        hip_xy = fit_saddle(leg, crank, S.ANKLE_MID, a_range, overrides.knee_targets())
         cyclists.append(Cyclist(
-            id=f"C{i + 1:02d}", height=h, mass=m, sex=S.SEX, crank_length=crank,
+            id=cohort_ids()[i], height=h, mass=m, sex=S.SEX, crank_length=crank,
             knee_width=round(S.KNEE_WIDTH_FRAC * h, 3), ankle_width=round(S.ANKLE_WIDTH_FRAC * h, 3),
             leg=leg, foot_length=L_f, ankle_height=h_a,
             hip_offset=(float(hip_xy[0]), float(hip_xy[1]), S.HIP_LATERAL_M - S.PEDAL_LATERAL_M),
             ankle_mid=S.ANKLE_MID, ankle_range=a_range))
     return cyclists
+
+
+def fitted_knee_deg(c: Cyclist) -> dict[str, float]:
+    """The knee flexion of the cyclist's bike fit (planar leg, no sway), deg: least, greatest
+    and range over the crank cycle."""
+    q = np.degrees(knee_over_cycle(np.asarray(c.hip_offset[:2]), c.leg, c.crank_length,
+                                   c.ankle_mid, c.ankle_range))
+    return {"least": float(q.min()), "greatest": float(q.max()), "range": float(np.ptp(q))}
