@@ -382,7 +382,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
     if sid == P.ISOMETRIC_CYCLIST:
         try:
             tk = isometric_trial(model, _static_hip(model, static, ms), nodes)
-            grid = grid_table(tk, model, (0.0, P.ISOMETRIC_DURATION_S))
+            grid = grid_table(tk, model, (0.0, P.ISOMETRIC_DURATION_S), nodes)
             meta = {"subject": sid, "trial": "isometric", "task": "isometric",
                     "duration_s": P.ISOMETRIC_DURATION_S, "nodes": nodes,
                     "peak_external_force_n": isometric_peak_force(model), "pedal_distance_m": 0.0,
