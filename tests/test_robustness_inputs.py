@@ -145,6 +145,17 @@ def test_the_default_recording_is_unchanged_by_the_new_code_path(tmp_path, root)
     assert lab_main.stale_lab_recordings(tmp_path / "raw", 0) is None
     assert "overrides" in lab_main.stale_lab_recordings(tmp_path / "same", 0)
     assert lab_main.stale_lab_recordings(tmp_path / "same", 0, LabOverrides(ankle_range=drawn), ONE) is None
+    # the lab's current default recording (data/raw, say) is what a nodes variant processes,
+    # and only the virtual cohort in it: another cyclist's folder there is left alone
+    other = tmp_path / "raw" / "W01"
+    other.mkdir()
+    (other / "W01_subject.json").write_text("{not a subject file")
+    variants = tmp_path / "variants"
+    processed = prepare_inputs("nodes", 100, variants, cyclists=ONE, default_raw=tmp_path / "raw")
+    assert json.loads((variants / "nodes=100" / ACHIEVED).read_text())["raw"] == str(tmp_path / "raw")
+    assert not (variants / "default_recording").exists()
+    assert sorted(p.name for p in processed.iterdir() if p.is_dir()) == ["C01"]
+    assert "W01" not in (processed / "processing_report.json").read_text()
 
 
 def test_bad_overrides_are_refused_with_a_clear_error(root):
@@ -155,3 +166,26 @@ def test_bad_overrides_are_refused_with_a_clear_error(root):
     with pytest.raises(ValueError, match="whole number"):
         prepare_inputs("nodes", 75.5, root)
     assert math.isclose(LabOverrides(knee_range=math.radians(70)).knee_targets()["range"][0], 70.0)
+
+
+def _prepare_counting(root: Path) -> str:
+    """In a worker process: prepare one variant, counting processing runs in root/calls.txt."""
+    real = process_module.process_all
+
+    def counting(*a, **k):
+        with open(root / "calls.txt", "a") as f:
+            f.write("process\n")
+        return real(*a, **k)
+
+    process_module.process_all = counting
+    return str(prepare_inputs("nodes", 100, root, cyclists=ONE, default_raw=None))
+
+
+def test_two_workers_asking_for_one_variant_make_it_once(tmp_path):
+    import concurrent.futures
+    import multiprocessing
+    with concurrent.futures.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("forkserver")) as pool:
+        paths = list(pool.map(_prepare_counting, [tmp_path, tmp_path]))
+    assert paths == [str(tmp_path / "nodes=100" / "processed")] * 2
+    assert (tmp_path / "calls.txt").read_text() == "process\n"
+    assert len(list((tmp_path / "nodes=100" / "processed" / "C01").glob("*.csv"))) == 7
