@@ -189,3 +189,17 @@ def test_two_workers_asking_for_one_variant_make_it_once(tmp_path):
     assert paths == [str(tmp_path / "nodes=100" / "processed")] * 2
     assert (tmp_path / "calls.txt").read_text() == "process\n"
     assert len(list((tmp_path / "nodes=100" / "processed" / "C01").glob("*.csv"))) == 7
+
+
+def test_an_unreachable_knee_range_gets_the_closest_the_leg_reaches():
+    """The rigid leg's knee range runs from about 57 degrees (lowest saddle the fit searches) to
+    about 97 (highest that still reaches the pedal): beyond either, the fit stops at that end."""
+    from pipelines.virtual_lab.cohort import fitted_knee_deg, make_cohort
+    rng = lambda: np.random.default_rng(np.random.SeedSequence([0]))  # noqa: E731
+    reach = {}
+    for target in (30.0, 66.0, 150.0):
+        cohort = make_cohort(rng(), LabOverrides(knee_range=math.radians(target)))
+        reach[target] = [fitted_knee_deg(c)["range"] for c in cohort]
+    assert reach[66.0] == pytest.approx([66.0] * 3, abs=0.05)
+    assert all(50.0 < r < 62.0 for r in reach[30.0])
+    assert all(90.0 < r < 110.0 for r in reach[150.0])
