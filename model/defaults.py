@@ -81,6 +81,12 @@ MINETTI_DENOMINATOR = (1.0, -1.13, 12.8, -1.64)
 #: reference [40] lineage (Barclay et al. 1993, J Physiol 472:61 found the same ordering).
 PEAK_EFFICIENCY_SLOW = 0.30
 PEAK_EFFICIENCY_FAST = 0.23
+#: Published (slow, fast) peak efficiencies the calibration can take, by source name; the first
+#: entry is the default (the two constants above). The robustness study runs every entry
+#: (pipelines/robustness.py); docs/modelling-choices.md cites each.
+PEAK_EFFICIENCY_SOURCES: dict[str, tuple[float, float]] = {
+    "barclay2004": (PEAK_EFFICIENCY_SLOW, PEAK_EFFICIENCY_FAST),
+}
 
 
 # --- Costs (study 2.6, eqs. 2.2-2.4) ------------------------------------------------------------
@@ -102,6 +108,31 @@ class CostConstants:
 
 
 DEFAULT_COST_CONSTANTS = CostConstants()
+
+#: The simulation from which the scaling rule (model/cost_scaling.py) sets s_meta: cyclist,
+#: condition and fibre combination, solved under the min-activation cost with seed 0 (study 2.6
+#: leaves the choice open; docs/modelling-choices.md, "The scaling rule"). A batch without this
+#: trial (a user's own recordings) takes its first slow-fast pedalling trial at the lowest
+#: cadence instead (pipelines.study.reference_trial).
+REFERENCE_SIMULATION = ("C01", "60rpm_13Nm", "slow-fast")
+
+
+# --- Everything a simulation's model is made of, carried by every job -----------------------
+@dataclass(frozen=True)
+class ModelSettings:
+    """The modelling constants one simulation uses that a study may vary: the cost constants
+    (eq. 2.2-2.4), the curve shapes, and the peak efficiencies (slow, fast; dimensionless) that
+    calibrate the fibre-type metabolic scaling (model.metabolics.calibrate_metabolic_scaling).
+    Hashable and serialisable (dataclasses.asdict): the batch's cache key and the compiled
+    route's structure key both include it."""
+
+    cost_constants: CostConstants = DEFAULT_COST_CONSTANTS
+    curves: CurveParameters = DEFAULT_CURVES
+    peak_efficiency_slow: float = PEAK_EFFICIENCY_SLOW
+    peak_efficiency_fast: float = PEAK_EFFICIENCY_FAST
+
+
+DEFAULT_SETTINGS = ModelSettings()
 
 
 # --- Muscle-tendon units (SPEC section 4; reference-data/models/LaiUhlrich2022.osim) ----------

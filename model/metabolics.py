@@ -22,7 +22,8 @@ from model import backend as B
 from model.backend import Number
 from model.curves import c2_tail, force_velocity
 from model.defaults import (DEFAULT_CURVES, FAST, MINETTI_DENOMINATOR, MINETTI_NUMERATOR,
-                            PEAK_EFFICIENCY_FAST, PEAK_EFFICIENCY_SLOW, SLOW, CurveParameters)
+                            PEAK_EFFICIENCY_FAST, PEAK_EFFICIENCY_SLOW, SLOW, CurveParameters,
+                            ModelSettings)
 from model.fibres import FibreType
 from model.muscle_tendon_unit import MuscleTendonUnit
 
@@ -121,6 +122,13 @@ def calibrate_metabolic_scaling(slow: FibreType = SLOW, fast: FibreType = FAST,
 
 
 DEFAULT_SCALING = calibrate_metabolic_scaling()
+
+
+def scaling_for(settings: ModelSettings) -> MetabolicScaling:
+    """The fibre-type scaling of a simulation's settings: calibrated at SLOW and FAST to the
+    settings' peak efficiencies with the settings' curves (DEFAULT_SCALING for DEFAULT_SETTINGS)."""
+    return calibrate_metabolic_scaling(SLOW, FAST, settings.peak_efficiency_slow,
+                                       settings.peak_efficiency_fast, settings.curves)
 
 
 def normalised_power(v: Number, fibre: FibreType, p: CurveParameters = DEFAULT_CURVES) -> Number:

@@ -22,7 +22,7 @@ returns J_phy, so a user can add one without touching this module (README).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -30,12 +30,13 @@ import pyomo.dae as dae
 import pyomo.environ as pyo
 
 from model.activation import activation_rate
-from model.defaults import (ANKLE_SUPPORTS, DEFAULT_ANKLE_RESERVE, DEFAULT_COST_CONSTANTS,
-                            DEFAULT_CURVES, DORSIFLEXOR_FIBRE, FIBRE_COMBINATIONS, GASMED, TIBANT,
-                            TRICEPS_SURAE_F0, AnkleReserve, CostConstants, CurveParameters)
+from model.defaults import (ANKLE_SUPPORTS, DEFAULT_ANKLE_RESERVE, DEFAULT_SETTINGS,
+                            DORSIFLEXOR_FIBRE, FIBRE_COMBINATIONS, GASMED, TIBANT,
+                            TRICEPS_SURAE_F0, AnkleReserve, CostConstants, CurveParameters,
+                            ModelSettings)
 from model.fibres import FibreType
 from model.force import tendon_force
-from model.metabolics import DEFAULT_SCALING, metabolic_rate
+from model.metabolics import metabolic_rate, scaling_for
 from model.muscle_paths import load_paths
 from model.muscle_tendon_unit import (MuscleTendonUnit, fibre_velocity,
                                       normalised_shortening_velocity)
@@ -154,7 +155,8 @@ def _forward_differences_in_real_time(m: pyo.ConcreteModel) -> None:
 
 def add_muscles(m: pyo.ConcreteModel, curves: CurveParameters) -> None:
     """Muscle-tendon kinematics from the joint angles (fitted paths), fibre kinematics (rigid
-    tendon), tendon forces, joint torques and metabolic rates.
+    tendon), tendon forces, joint torques and metabolic rates (with the model's fibre-type
+    scaling m.metabolic_scaling, calibrated from its settings' peak efficiencies).
 
     Each path's length L, lengthening velocity and moment arms r_j = -dL/dq_j are variables
     defined by equality constraints, so each polynomial is written (and differentiated) once per
@@ -183,7 +185,7 @@ def add_muscles(m: pyo.ConcreteModel, curves: CurveParameters) -> None:
     m.v_norm = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: normalised_shortening_velocity(
         fibre_velocity(m.l_mt[i, t], m.v_mt[i, t], unit[i].mtu), unit[i].mtu, unit[i].fibre.V0))
     m.E_dot = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: metabolic_rate(
-        m.a[i, t], m.v_norm[i, t], unit[i].mtu, unit[i].fibre, DEFAULT_SCALING, curves))
+        m.a[i, t], m.v_norm[i, t], unit[i].mtu, unit[i].fibre, m.metabolic_scaling, curves))
     m.tau_mus = pyo.Expression(m.J_, m.t, rule=lambda m, j, t: sum(
         m.r[unit[i].path, j, t] * m.F[i, t] for i in m.UNITS if (unit[i].path, j) in m.PJ))
 
@@ -302,9 +304,10 @@ def add_ankle_reserve(m: pyo.ConcreteModel, reserve: AnkleReserve = DEFAULT_ANKL
 
 # --- the problem -------------------------------------------------------------------------------
 def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Callable = "meta",
-                nodes: int = 50, cost_constants: CostConstants = DEFAULT_COST_CONSTANTS,
-                curves: CurveParameters = DEFAULT_CURVES, duration: float = 1.0,
-                ankle_support: str = "none") -> pyo.ConcreteModel:
+                nodes: int = 50, cost_constants: CostConstants | None = None,
+                curves: CurveParameters | None = None, duration: float = 1.0,
+                ankle_support: str = "none",
+                settings: ModelSettings = DEFAULT_SETTINGS) -> pyo.ConcreteModel:
     """The problem's structure for a cost ("act", "meta" or a function of the model returning
     J_phy) and a number of collocation intervals, with a fibre combination ("slow-fast",
     "mixed-mixed" or a list of FibreTypes) as Params that `set_fibres` changes; every per-trial
@@ -312,9 +315,17 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     pedal distance m.dx, duration m.T and step m.h, thigh inputs m.thigh, segment parameters
     m.leg, tracked m.q_exp and m.u_exp). `ankle_support` (model.defaults.ANKLE_SUPPORTS) is part
     of the structure: "none" as the study, "reserve" (add_ankle_reserve) or "strength" (the
-    plantarflexor with TRICEPS_SURAE_F0)."""
+    plantarflexor with TRICEPS_SURAE_F0).
+
+    `settings` (model.defaults.ModelSettings) gives the cost constants, the curves and the peak
+    efficiencies the metabolic scaling is calibrated to; all three are baked into the model's
+    expressions (m.settings, m.cost_constants, m.curves, m.metabolic_scaling).
+    `cost_constants` and `curves`, if given, replace the settings' own."""
     if ankle_support not in ANKLE_SUPPORTS:
         raise ValueError(f"ankle_support {ankle_support!r} is not one of {', '.join(ANKLE_SUPPORTS)}")
+    settings = replace(settings, **({"cost_constants": cost_constants} if cost_constants else {}),
+                       **({"curves": curves} if curves else {}))
+    cost_constants, curves = settings.cost_constants, settings.curves
     t0 = time.perf_counter()
     fibre_list = FIBRE_COMBINATIONS[fibres] if isinstance(fibres, str) else tuple(fibres)
     cost_fn = COSTS[cost] if isinstance(cost, str) else cost
@@ -325,8 +336,10 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     m.dx = pyo.Param(initialize=0.0, mutable=True, doc="pedal distance over the cycle, m")
     m.meta_norm = pyo.Param(initialize=1.0, mutable=True,
                             doc="normaliser of the metabolic integral: mass dx (kg m), or mass (kg) if dx = 0")
+    m.settings = settings
     m.cost_constants = cost_constants
     m.curves = curves
+    m.metabolic_scaling = scaling_for(settings)
     m.ankle_support = ankle_support
     m.plantarflexor_F0 = TRICEPS_SURAE_F0 if ankle_support == "strength" else None
     m.units = problem_units(add_fibre_params(m, fibre_list), m.mtu_scale, m.plantarflexor_F0)
@@ -346,26 +359,27 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
                         + (m.J_reserve if hasattr(m, "J_reserve") else 0.0))
     t_model = time.perf_counter()
     m.structure_timings = {"declare_and_discretise_s": t_disc - t0, "equations_and_costs_s": t_model - t_disc}
-    m.structure_spec = structure_spec(len(fibre_list), cost_fn, nodes, cost_constants, curves, ankle_support)
+    m.structure_spec = structure_spec(len(fibre_list), cost_fn, nodes, settings, ankle_support)
     m.seed = None
     return m
 
 
-def structure_spec(n_fibres: int, cost_fn: Callable, nodes: int,
-                   cost_constants: CostConstants, curves: CurveParameters,
+def structure_spec(n_fibres: int, cost_fn: Callable, nodes: int, settings: ModelSettings,
                    ankle_support: str = "none") -> str | None:
     """What fixes a model's structure, as text (the compiled route's cache key): the number of
     plantarflexor units (their fibre types are Params), the cost (by its source, so an edited
-    user cost is a new structure), nodes, constants, curve parameters and the ankle support. None
-    if the cost's source cannot be read (the model is then not cached across processes)."""
+    user cost is a new structure), nodes, the settings (cost constants, curve parameters and the
+    peak efficiencies, with the metabolic scaling calibrated from them: all are constants in the
+    expressions, so two settings must never share a solver) and the ankle support. None if the
+    cost's source cannot be read (the model is then not cached across processes)."""
     import inspect
     from dataclasses import asdict
     try:
         cost_src = inspect.getsource(cost_fn)
     except (OSError, TypeError):
         return None
-    return repr((n_fibres, cost_fn.__module__, cost_fn.__qualname__, cost_src,
-                 nodes, asdict(cost_constants), asdict(curves), ankle_support))
+    return repr((n_fibres, cost_fn.__module__, cost_fn.__qualname__, cost_src, nodes,
+                 asdict(settings), asdict(scaling_for(settings)), ankle_support))
 
 
 def set_trial(m: pyo.ConcreteModel, trial, subject_model, seed: int = 0) -> None:
@@ -409,14 +423,16 @@ def set_trial(m: pyo.ConcreteModel, trial, subject_model, seed: int = 0) -> None
 
 def build_problem(trial, subject_model, fibres: str | Sequence[FibreType] = "slow-fast",
                   cost: str | Callable = "meta", seed: int = 0,
-                  cost_constants: CostConstants = DEFAULT_COST_CONSTANTS,
-                  curves: CurveParameters = DEFAULT_CURVES,
-                  ankle_support: str = "none") -> pyo.ConcreteModel:
+                  cost_constants: CostConstants | None = None,
+                  curves: CurveParameters | None = None,
+                  ankle_support: str = "none",
+                  settings: ModelSettings = DEFAULT_SETTINGS) -> pyo.ConcreteModel:
     """The problem for one processed trial, the cyclist's calibrated model, a fibre combination
     and a cost: `build_model` then `set_trial`. The initial guess is random:
     see `random_initial_guess`."""
     t0 = time.perf_counter()
-    m = build_model(fibres, cost, len(trial.grid) - 1, cost_constants, curves, ankle_support=ankle_support)
+    m = build_model(fibres, cost, len(trial.grid) - 1, cost_constants, curves,
+                    ankle_support=ankle_support, settings=settings)
     set_trial(m, trial, subject_model, seed)
     m.build_seconds = time.perf_counter() - t0
     m.timings = {**m.structure_timings, **m.trial_timings}

@@ -35,7 +35,8 @@ class Result:
     iterations: int
     seed: int
     objective: float
-    terms: dict[str, float]           # J, J_phy, J_track, and for "meta" the two parts
+    terms: dict[str, float]           # J, J_phy, J_track, for "meta" the two parts, and the
+                                      # unweighted terms of eq. 2.4 for either cost (eq24_terms)
     shares: dict[str, float]          # phy_share = s_phy J_phy / J; meta_share = meta part / J_phy
     timings: dict[str, float]         # build_s, solve_s (Ipopt through cyipopt, with NL set-up)
     series: pd.DataFrame = field(repr=False)
@@ -66,12 +67,12 @@ def collect(m: pyo.ConcreteModel) -> pd.DataFrame:
 
     Forces, torques, fibre kinematics and metabolic rates are recomputed from the solved states
     with the numpy backend of the same curve functions the model's expressions come from (one
-    definition: model.backend), which is two orders of magnitude faster than `pyo.value` on
-    every expression."""
+    definition: model.backend), with the model's own curves and metabolic scaling (its
+    settings), which is two orders of magnitude faster than `pyo.value` on every expression."""
     from model.muscle_paths import load_paths
     from model.muscle_tendon_unit import normalised_shortening_velocity
     from model.force import tendon_force
-    from model.metabolics import DEFAULT_SCALING, metabolic_rate
+    from model.metabolics import metabolic_rate
     from model.ocp import COORD_OF, numeric_units
     nodes = m.nodes
     T = _v(m.T)
@@ -99,7 +100,7 @@ def collect(m: pyo.ConcreteModel) -> pd.DataFrame:
         F = tendon_force(a, l_mt, v_mt, un.mtu, un.fibre, m.curves)
         v_f = fibre_velocity(l_mt, v_mt, un.mtu)
         v_norm = normalised_shortening_velocity(v_f, un.mtu, un.fibre.V0)
-        E = metabolic_rate(a, v_norm, un.mtu, un.fibre, DEFAULT_SCALING, m.curves)
+        E = metabolic_rate(a, v_norm, un.mtu, un.fibre, m.metabolic_scaling, m.curves)
         for j in JOINTS:
             if (un.path, j) in arm:
                 tau[j] = tau[j] + arm[un.path, j] * F
@@ -219,6 +220,7 @@ def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None =
                 terms |= {"J_meta_part": value(m.J_meta_part), "J_act_part": value(m.J_act_part)}
                 shares["meta_share"] = terms["J_meta_part"] / J_phy
             terms |= {"int_metabolic_J": value(m.int_E), "int_a2_s": value(m.int_a2)}
+            terms |= eq24_terms(terms["int_metabolic_J"], terms["int_a2_s"], _v(m.meta_norm), _v(m.T), c)
         except Exception as exc:  # reading the solution failed: an error, not a solver failure
             status, message, trace = "error", f"{type(exc).__name__}: {exc}", tb.format_exc()
             terms, shares, series = {}, {}, pd.DataFrame()
@@ -228,6 +230,17 @@ def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None =
                   timings={"build_s": getattr(m, "build_seconds", math.nan), "solve_s": solve_s,
                            "results_s": results_s},
                   series=series, traceback=trace, route=route)
+
+
+def eq24_terms(int_metabolic_J: float, int_a2_s: float, meta_norm: float, T: float, c) -> dict[str, float]:
+    """The two terms of eq. 2.4 at a solution, whichever cost it minimised: unweighted and
+    unscaled, meta_term = (1/T) int E_dot dt / (m dx) (W/(kg m); W/kg for the isometric task) and
+    act_term = (1/T) int sum a^2 dt (dimensionless), and scaled by the constants `c`
+    (s_meta meta_term, s_act act_term): the quantities the scaling rule
+    (model/cost_scaling.py) makes equal at its reference simulation."""
+    meta, act = int_metabolic_J / meta_norm / T, int_a2_s / T
+    return {"meta_term": meta, "act_term": act, "meta_term_scaled": c.s_meta * meta,
+            "act_term_scaled": c.s_act * act}
 
 
 def error_result(exc: BaseException, seed: int) -> Result:

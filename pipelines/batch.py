@@ -4,8 +4,8 @@ Jobs: 3 cyclists x 6 conditions x 2 fibre combinations x 2 costs (72 pedalling),
 task x 2 x 2 (4), and the sensitivity study of section 4 (one property at a time differing
 between the two plantarflexor fibres, all else mixed; one cyclist, 60 rpm / 13 N m, both costs).
 Each result is cached under a SHA-256 of everything it depends on: the processed trial and the
-cyclist's model (file contents), the fibre types, the cost and its constants, the curve
-parameters, the seed, and the source of model/ (every .py and data file) with the pipeline code
+cyclist's model (file contents), the fibre types, the cost, the model settings (cost constants,
+curve parameters, peak efficiencies: `Job.settings`), the seed, and the source of model/ (every .py and data file) with the pipeline code
 that reads trials and writes results, so a rerun with nothing
 changed solves nothing and a changed constant redoes only what depends on it. A failed solve is
 retried from other seeds (`RETRY_SEEDS`), then reported as failed. An exception (a bug, or a
@@ -22,8 +22,7 @@ from pathlib import Path
 from typing import Iterable
 
 
-from model.defaults import (DEFAULT_COST_CONSTANTS, DEFAULT_CURVES, FAST, FIBRE_COMBINATIONS, MIXED,
-                            SLOW)
+from model.defaults import DEFAULT_SETTINGS, FAST, FIBRE_COMBINATIONS, MIXED, SLOW, ModelSettings
 from model.fibres import FibreType
 from pipelines.atomic import write_text_atomic
 from pipelines.executor import Executor, Outcome, ProcessExecutor
@@ -61,13 +60,16 @@ class Job:
     fibres: str          # slow-fast, mixed-mixed, or a sensitivity variant
     cost: str            # act, meta
     seed: int = 0
+    settings: ModelSettings = DEFAULT_SETTINGS  # cost constants, curves, peak efficiencies
 
     @property
     def fibre_types(self) -> tuple[FibreType, ...]:
         return FIBRE_COMBINATIONS.get(self.fibres) or SENSITIVITY[self.fibres]
 
 
-def study_jobs(processed: Path, sensitivity: bool = True, seed: int = 0) -> list[Job]:
+def study_jobs(processed: Path, sensitivity: bool = True, seed: int = 0,
+               settings: ModelSettings = DEFAULT_SETTINGS) -> list[Job]:
+    """Every simulation of the study for the processed trials present, with these settings."""
     jobs = []
     for csv in sorted(processed.glob("*/*.csv")):
         trial = csv.stem
@@ -75,11 +77,12 @@ def study_jobs(processed: Path, sensitivity: bool = True, seed: int = 0) -> list
         task = meta["task"]
         for fibres in FIBRE_COMBINATIONS:
             for cost in ("act", "meta"):
-                jobs.append(Job(f"{trial}_{fibres}_{cost}", task, trial, fibres, cost, seed))
+                jobs.append(Job(f"{trial}_{fibres}_{cost}", task, trial, fibres, cost, seed, settings))
         if sensitivity and (meta["subject"], meta["trial"]) == SENSITIVITY_TRIAL:
             for variant in SENSITIVITY:
                 for cost in ("act", "meta"):
-                    jobs.append(Job(f"{trial}_{variant}_{cost}", "sensitivity", trial, variant, cost, seed))
+                    jobs.append(Job(f"{trial}_{variant}_{cost}", "sensitivity", trial, variant, cost, seed,
+                                    settings))
     return jobs
 
 
@@ -101,8 +104,7 @@ def cache_key(job: Job, processed: Path, version: str) -> str:
     for f in (folder / f"{job.trial}.csv", folder / f"{job.trial}.json", folder / meta["model_file"]):
         h.update(f.read_bytes())
     h.update(json.dumps({"fibres": [asdict(f) for f in job.fibre_types], "cost": job.cost,
-                         "cost_constants": asdict(DEFAULT_COST_CONSTANTS),
-                         "curves": asdict(DEFAULT_CURVES), "seed": job.seed, "model": version},
+                         "settings": asdict(job.settings), "seed": job.seed, "model": version},
                         sort_keys=True).encode())
     return h.hexdigest()[:20]
 
@@ -118,7 +120,7 @@ def run_job(job: Job, processed: Path, key: str) -> tuple:
     for seed in (job.seed, *RETRY_SEEDS):
         try:
             result = simulate(processed, job.trial, job.fibre_types if job.task == "sensitivity" else job.fibres,
-                              job.cost, seed)
+                              job.cost, seed, settings=job.settings)
         except Exception as exc:  # building the problem raised: an error, not a solver failure
             result = error_result(exc, seed)
         attempts.append({"seed": seed, "status": result.status, "message": result.message})

@@ -180,3 +180,16 @@ class ProcessExecutor:
         if attempts[key] <= self.crash_retries:
             return None
         return Outcome(key, crashed=f"{why} (tried {attempts[key]} times)", attempts=attempts[key])
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None) -> ProcessExecutor:
+    """The executor for `workers` workers (default: all cores) and a scheduler: None or
+    "processes" -> worker processes (`ProcessExecutor`, started from a forkserver as the batch's).
+
+    Minimal version for the robustness pipeline's branch: the Dask executor (a LocalCluster for
+    None, an address for an existing cluster) is issue 13 part 4's, with this same signature."""
+    if scheduler not in (None, "processes"):
+        raise ValueError(f"scheduler {scheduler!r}: this version runs local worker processes only "
+                         "(scheduler None or 'processes')")
+    from pipelines.batch import WORKER_START_METHOD
+    return ProcessExecutor(workers or os.cpu_count() or 1, context=WORKER_START_METHOD)

@@ -13,6 +13,7 @@ import json
 import sys
 from pathlib import Path
 
+from model.defaults import DEFAULT_SETTINGS, ModelSettings
 from model.ocp import build_model, set_fibres, set_trial
 from model.results import Result, solve
 from model.solver import SOLVER_ROUTES
@@ -20,21 +21,29 @@ from pipelines.atomic import write_atomic, write_text_atomic
 from pipelines.processed import load_trial
 from pipelines.processing.calibration import SubjectModel
 
-#: Built models of this process, one per structure (number of fibre types, cost, nodes): a
-#: simulation only puts its fibres and trial into the model (model.ocp.set_fibres, set_trial),
-#: and the compiled route's solver, made with the model, is reused with it (batch workers solve
-#: many trials per process).
+#: Built models of this process, one per structure (number of fibre types, cost, nodes, ankle
+#: support, model settings): a simulation only puts its fibres and trial into the model
+#: (model.ocp.set_fibres, set_trial), and the compiled route's solver, made with the model, is
+#: reused with it (batch workers solve many trials per process). Least recently used first.
 _MODELS: dict = {}
+#: built models a process keeps: a robustness sweep visits many settings, each its own structure
+#: (about 50-100 MB each with its compiled solver); the batch's jobs come grouped by settings, so
+#: a model evicted here is rarely needed again
+MAX_MODELS = 6
 
 
-def model_for(fibres, cost, nodes: int, ankle_support: str = "none"):
+def model_for(fibres, cost, nodes: int, ankle_support: str = "none",
+              settings: ModelSettings = DEFAULT_SETTINGS):
     """The process's model of this structure (built at first use) with these fibres in it."""
     from model.defaults import FIBRE_COMBINATIONS
     n = len(FIBRE_COMBINATIONS[fibres] if isinstance(fibres, str) else tuple(fibres))
-    key = (n, cost, nodes, ankle_support)
-    if key not in _MODELS:
-        _MODELS[key] = build_model(fibres, cost, nodes, ankle_support=ankle_support)
-    m = _MODELS[key]
+    key = (n, cost, nodes, ankle_support, settings)
+    m = _MODELS.pop(key, None)
+    if m is None:
+        m = build_model(fibres, cost, nodes, ankle_support=ankle_support, settings=settings)
+    _MODELS[key] = m  # most recently used last
+    while len(_MODELS) > MAX_MODELS:
+        _MODELS.pop(next(iter(_MODELS)))
     set_fibres(m, fibres)
     return m
 
@@ -49,15 +58,17 @@ def load_inputs(processed: Path, trial: str):
 
 def simulate(processed: Path, trial: str, fibres: str, cost: str, seed: int = 0,
              options: dict | None = None, route: str | None = None,
-             ankle_support: str | None = None) -> Result:
+             ankle_support: str | None = None,
+             settings: ModelSettings = DEFAULT_SETTINGS) -> Result:
     """One simulation in this process's model of its structure (`model_for`). `ankle_support`:
     None takes the processed trial's ("none" for the study's trials; see
-    pipelines.process.add_ankle_checks)."""
+    pipelines.process.add_ankle_checks). `settings`: the model's constants
+    (model.defaults.ModelSettings)."""
     import time
     tr, subject_model = load_inputs(processed, trial)
     support = ankle_support or tr.meta.get("ankle_support", "none")
     t0 = time.perf_counter()
-    m = model_for(fibres, cost, len(tr.grid) - 1, support)
+    m = model_for(fibres, cost, len(tr.grid) - 1, support, settings)
     t1 = time.perf_counter()
     set_trial(m, tr, subject_model, seed)
     m.build_seconds = time.perf_counter() - t0

@@ -18,7 +18,8 @@ SIMULATION_COLUMNS = [
     "mean_act_pf1", "mean_act_pf2", "pf1_type", "pf2_type", "mean_act_df", "metabolic_cost",
     "metabolic_cost_units", "ankle_angle_rmse_deg", "ankle_angle_r2", "ankle_torque_rmse_nm",
     "ankle_torque_r2", "wall_s", "computed_on", "computed_utc", "message", "traceback",
-    "study_condition", "ankle_support", "reserve_share"]
+    "study_condition", "ankle_support", "reserve_share", "s_meta", "s_act", "w_meta", "w_act",
+    "meta_term", "act_term"]
 CONDITION_ORDER = [c.label for c in CONDITIONS]
 
 
@@ -46,7 +47,7 @@ def simulation_row(r: dict, processed: Path) -> dict:
            "pf1_type": r.get("pf1_type"), "pf2_type": r.get("pf2_type"), "wall_s": r.get("wall_s"),
            "computed_on": r.get("computed_on"), "computed_utc": r.get("computed_utc"),
            "message": r.get("message", ""), "traceback": r.get("traceback", ""),
-           **_support(r, meta)}
+           **_support(r, meta), **_constants(r)}
     if r["status"] != "optimal":
         return row
     s = pd.read_csv(r["series_file"])
@@ -65,6 +66,15 @@ def simulation_row(r: dict, processed: Path) -> dict:
     row["ankle_torque_rmse_nm"], row["ankle_torque_r2"] = _fit(
         s.ankle_muscle_torque_nm.to_numpy(), s.ankle_torque_exp_nm.to_numpy())
     return row
+
+
+def _constants(r: dict) -> dict:
+    """The eq. 2.4 constants the simulation ran with (its job's settings) and its two unweighted
+    terms there (model.results.eq24_terms; for either cost)."""
+    c = (r.get("settings") or {}).get("cost_constants", {})
+    t = r.get("terms", {})
+    return {k: c.get(k, np.nan) for k in ("s_meta", "s_act", "w_meta", "w_act")} | {
+        k: t.get(k, np.nan) for k in ("meta_term", "act_term")}
 
 
 def _support(r: dict, meta: dict) -> dict:

@@ -1,6 +1,7 @@
 """The study's batch and everything computed from it: `python -m pipelines.study`.
 
-Runs (or reuses from the cache) every simulation of the batch, writes
+Sets s_meta by the scaling rule from its reference simulation (model/cost_scaling.py), then runs
+(or reuses from the cache) every simulation of the batch with those constants, writes
 paper/results/simulations.csv, paper/tables/table1.csv (+ .md) and table1_stats.csv (+ .md),
 Figures 2 and 4-7, and returns what the report needs.
 """
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from model.defaults import DEFAULT_SETTINGS, REFERENCE_SIMULATION, ModelSettings
 from pipelines.atomic import write_atomic, write_text_atomic
 from pipelines.batch import Job, run_batch, study_jobs
 from pipelines.results_figures import RESULT_FIGURES
@@ -46,10 +48,74 @@ def select(jobs: list[Job], only: list[str] | None) -> list[Job]:
     return [j for j in jobs if all(_fields(j)[k] in v for k, v in wanted.items())]
 
 
+def reference_trial(processed: Path) -> tuple[str, str]:
+    """The trial of the scaling rule's reference simulation (model.defaults.REFERENCE_SIMULATION)
+    and why it is that one: C01's 60rpm_13Nm when present, otherwise the first slow-fast pedalling
+    trial at the lowest cadence (then lowest torque, then name). Raises if there is no pedalling
+    trial at all."""
+    import json
+    cyclist, condition, _ = REFERENCE_SIMULATION
+    wanted = f"{cyclist}_{condition}"
+    if (processed / cyclist / f"{wanted}.csv").is_file():
+        return wanted, f"{wanted}, the project's reference simulation (model.defaults.REFERENCE_SIMULATION)"
+    found = []
+    for meta_file in sorted(processed.glob("*/*.json")):
+        if not meta_file.with_suffix(".csv").is_file():
+            continue
+        meta = json.loads(meta_file.read_text())
+        if meta.get("task") == "pedalling":
+            found.append((float(meta.get("cadence_rpm", 0.0)), float(meta.get("torque_nm", 0.0)), meta_file.stem))
+    if not found:
+        raise ValueError(f"{processed}: no processed pedalling trial, so the scaling rule has no "
+                         "reference simulation; process at least one pedalling trial")
+    cadence, _, trial = min(found)
+    return trial, (f"{trial} ({wanted} is not among the processed trials: the first pedalling trial at "
+                   f"the lowest cadence, {cadence:g} rpm)")
+
+
+def reference_job(trial: str, settings: ModelSettings, seed: int = 0) -> Job:
+    """The rule's reference simulation: `trial`, slow-fast, min-activation, with `settings` (only
+    their curves and peak efficiencies matter: they fix the metabolic term at that optimum)."""
+    fibres = REFERENCE_SIMULATION[2]
+    return Job(f"{trial}_{fibres}_act_scaling-reference", "pedalling", trial, fibres, "act", seed, settings)
+
+
+def rule_from_row(settings: ModelSettings, row: dict, note: str = "") -> tuple[ModelSettings, dict]:
+    """The settings with the scaling rule applied from the reference's result `row` (a
+    run_batch row), and what the report says about it. Raises if the reference did not solve."""
+    from model.cost_scaling import scaled_settings
+    if row.get("status") != "optimal":
+        raise RuntimeError(f"the scaling rule's reference simulation {row.get('sim_id')} did not solve "
+                           f"({row.get('status')}: {row.get('message')}); s_meta cannot be set without it")
+    derived = scaled_settings(settings, row["terms"])
+    c = derived.cost_constants
+    info = {"trial": row["trial"], "fibres": row["fibres"], "cost": row["cost"], "seed": row.get("seed"),
+            "note": note, "meta_term": row["terms"]["meta_term"], "act_term": row["terms"]["act_term"],
+            "s_meta": c.s_meta, "s_act": c.s_act, "w_meta": c.w_meta, "w_act": c.w_act,
+            "cache_key": row.get("cache_key")}
+    return derived, info
+
+
+def scaled_study_settings(processed: Path, cache: Path, settings: ModelSettings = DEFAULT_SETTINGS,
+                          workers: int | None = None, progress: bool = True, seed: int = 0,
+                          executor=None) -> tuple[ModelSettings, dict]:
+    """The scaling rule applied for a study of `processed` with `settings`: its reference
+    simulation solved (or taken from the cache), then s_meta and s_act from it
+    (model/cost_scaling.py)."""
+    trial, note = reference_trial(processed)
+    job = reference_job(trial, settings, seed)
+    rows, _ = run_batch(processed, cache, [job], workers, progress, executor=executor)
+    return rule_from_row(settings, rows[0], note)
+
+
 def run_study(processed: Path, out: Path, cache: Path, workers: int | None = None,
-              only: list[str] | None = None, sensitivity: bool = True, progress: bool = True) -> dict:
+              only: list[str] | None = None, sensitivity: bool = True, progress: bool = True,
+              settings: ModelSettings = DEFAULT_SETTINGS) -> dict:
+    """The scaling rule from its reference simulation first (`scaled_study_settings`), then
+    the batch with those constants, its tables and figures."""
     t0 = time.perf_counter()
-    jobs = select(study_jobs(processed, sensitivity), only)
+    settings, scaling = scaled_study_settings(processed, cache, settings, workers, progress)
+    jobs = select(study_jobs(processed, sensitivity, settings=settings), only)
     rows, batch_stats = run_batch(processed, cache, jobs, workers, progress)
     by_id = {r["sim_id"]: r for r in rows}
     sims = simulations_table(rows, processed)
@@ -84,6 +150,7 @@ def run_study(processed: Path, out: Path, cache: Path, workers: int | None = Non
         failed_figures["real_cyclist"] = f"{type(exc).__name__}: {exc}"
     t_fig = time.perf_counter()
     return {"sims": sims, "ratios": ratios, "table1": t1, "stats": stats, "batch": batch_stats,
+            "scaling": scaling, "settings": settings,
             "figures": figures, "failed_figures": failed_figures,
             "seconds": {"batch": t_batch - t0, "statistics": t_stats - t_batch, "figures": t_fig - t_stats}}
 
@@ -104,6 +171,8 @@ def main(argv=None) -> int:
         print("interrupted: finished simulations stay cached", file=sys.stderr)
         return 130
     sims = res["sims"]
+    sc = res["scaling"]
+    print(f"scaling rule: s_meta = {sc['s_meta']:.6g}, s_act = {sc['s_act']:g} from {sc['note']}")
     print(f"{len(sims)} simulations ({res['batch']['solved']} solved, {res['batch']['cached']} from the cache), "
           f"{(sims.status != 'optimal').sum()} failed")
     return 0 if (sims.status == "optimal").all() and not res["failed_figures"] else 1

@@ -48,9 +48,14 @@ def test_cache_key_changes_with_what_the_result_depends_on(lab, monkeypatch):
     assert cache_key(replace(job, seed=1), processed, v) != k
     assert cache_key(replace(job, cost="act"), processed, v) != k
     assert cache_key(job, processed, v + "changed") != k
-    monkeypatch.setattr(batch, "DEFAULT_COST_CONSTANTS", replace(batch.DEFAULT_COST_CONSTANTS, w_meta=0.8))
-    assert cache_key(job, processed, v) != k
-    monkeypatch.undo()
+    from model.defaults import DEFAULT_SETTINGS
+    c = DEFAULT_SETTINGS.cost_constants
+    for settings in (replace(DEFAULT_SETTINGS, cost_constants=replace(c, w_meta=0.8, w_act=0.2)),
+                     replace(DEFAULT_SETTINGS, cost_constants=replace(c, s_meta=0.5)),
+                     replace(DEFAULT_SETTINGS, curves=replace(DEFAULT_SETTINGS.curves, meta_ecc_floor=0.3)),
+                     replace(DEFAULT_SETTINGS, peak_efficiency_slow=0.25)):
+        assert cache_key(replace(job, settings=settings), processed, v) != k
+    assert cache_key(replace(job, settings=replace(DEFAULT_SETTINGS)), processed, v) == k
     other = Job("y", "pedalling", "C01_80rpm_14Nm", "slow-fast", "meta", 0)
     assert cache_key(other, processed, v) != k
 

@@ -1,0 +1,66 @@
+"""The scaling rule of eq. 2.4: how s_meta and s_act bring its two terms to the same order.
+
+The study's min-metabolic-activation cost (section 2.6, eq. 2.4) is
+
+    J_phy = w_meta s_meta M + w_act s_act A,
+    M = (1/T) int sum_i E_dot_i dt / (m dx)     W kg^-1 m^-1 (pedalling; W kg^-1 isometric)
+    A = (1/T) int sum_i a_i^2 dt                dimensionless
+
+and of its constants the study says only: "The scaling factors were adjusted such that the two
+cost functions had the same order of magnitude and weighting factors were weighted such that
+their sum was equal to one. The scaling and weighting factors were kept constant for all
+simulations." (study 2.6).
+
+The rule made explicit here: take one reference simulation (model.defaults.REFERENCE_SIMULATION,
+solved under the min-activation cost, eq. 2.3), set s_act = 1 and choose s_meta so that the two
+scaled, unweighted terms are equal there,
+
+    s_meta M_ref = s_act A_ref   =>   s_meta = s_act A_ref / M_ref     (units kg m W^-1),
+
+then keep s_meta and s_act fixed for every simulation; w_meta and w_act = 1 - w_meta then say how
+much each term weighs at the reference. The reference is the min-activation optimum because its
+terms do not depend on s_meta (that cost does not contain it), so the rule needs one solve and
+no iteration; a fixed point of the metabolic optimum would make s_meta depend on itself
+(docs/modelling-choices.md, "The scaling rule").
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from model.defaults import CostConstants, ModelSettings
+
+#: s_act of the rule: the activation term is left as eq. 2.3 has it (dimensionless, of order
+#: 0.01-1), and the metabolic term is scaled to it.
+RULE_S_ACT = 1.0
+
+
+def equal_terms_scaling(meta_term: float, act_term: float, s_act: float = RULE_S_ACT) -> tuple[float, float]:
+    """(s_meta, s_act) with s_meta meta_term = s_act act_term: the unweighted terms of eq. 2.4,
+    scaled, equal at the simulation where `meta_term` (M, W/(kg m)) and `act_term` (A,
+    dimensionless) were measured. Both must be positive and finite (a reference without
+    activation or metabolic rate cannot set a scale)."""
+    for name, x in (("metabolic term", meta_term), ("activation term", act_term), ("s_act", s_act)):
+        if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0):
+            raise ValueError(f"the scaling rule needs a positive, finite {name}; got {x!r}")
+    return s_act * act_term / meta_term, s_act
+
+
+def scaled_constants(constants: CostConstants, meta_term: float, act_term: float,
+                     s_act: float = RULE_S_ACT) -> CostConstants:
+    """`constants` with s_meta and s_act from `equal_terms_scaling` (the weights, s_phy and
+    s_track unchanged)."""
+    s_meta, s_act = equal_terms_scaling(meta_term, act_term, s_act)
+    return replace(constants, s_meta=s_meta, s_act=s_act)
+
+
+def scaled_settings(settings: ModelSettings, reference_terms: dict[str, float],
+                    s_act: float = RULE_S_ACT) -> ModelSettings:
+    """`settings` with the rule applied from a reference simulation's terms (a Result's
+    `terms`: "meta_term" and "act_term", model.results.eq24_terms). The reference must have
+    been solved with the same curves and peak efficiencies, which fix its metabolic term."""
+    try:
+        meta, act = reference_terms["meta_term"], reference_terms["act_term"]
+    except KeyError as exc:
+        raise ValueError(f"the reference simulation's terms lack {exc}; rerun it with this version") from None
+    return replace(settings, cost_constants=scaled_constants(settings.cost_constants, meta, act, s_act))
