@@ -1,6 +1,7 @@
 """Figures 2, 5, 6 and 7 from the batch's results (simulations.csv and the time series)."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -240,3 +241,65 @@ def fig7(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
 
 
 RESULT_FIGURES = {"fig2": fig2, "fig5": fig5, "fig6": fig6, "fig7": fig7}
+
+
+#: conditions the robustness figure picks out (slowest and fastest at 13 N m), with their colours
+ROBUSTNESS_CONDITIONS = {"60rpm_13Nm": "#E69F00", "140rpm_13Nm": "#56B4E9"}
+ROBUSTNESS_COST_STYLE = {"meta": "-", "act": "--"}
+
+
+def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
+    """One panel per factor of the robustness sweeps: slow/fast ratio (mean over cyclists,
+    band = s.d.) against the factor's value for both costs (solid min-metabolic-activation,
+    dashed min-activation), 60/13 and 140/13 in colour and the other conditions in grey, the
+    default value marked by a dotted line, and ratio 1 (no preference) as a black line. Open
+    markers: values outside the study's constraint (a metabolic share below 0.7 in pedalling)."""
+    from pipelines.findings import point_findings
+    d = table[(table.condition != "isometric") & (table.status == "optimal")].copy()
+    d["value_label"] = [str(v) for v in d.value]
+    factors = list(dict.fromkeys(table.factor))
+    adm = point_findings(table)
+    adm["value_label"] = [str(v) for v in adm.value]
+    ncol = min(3, max(1, len(factors)))
+    nrow = math.ceil(len(factors) / ncol) if factors else 1
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow), squeeze=False)
+    stats = (d.groupby(["factor", "value_label", "cost", "condition"]).ratio
+             .agg(ratio_mean="mean", ratio_sd="std", n="count").reset_index())
+    for ax, factor in zip(axes.ravel(), factors):
+        g = stats[stats.factor == factor]
+        labels = list(dict.fromkeys(str(v) for v in table[table.factor == factor].value))
+        try:
+            xs = {lab: float(lab) for lab in labels}
+        except ValueError:
+            xs = {lab: float(k) for k, lab in enumerate(labels)}
+            ax.set_xticks(list(xs.values()))
+            ax.set_xticklabels(labels, rotation=20, fontsize=7)
+        ok = adm[adm.factor == factor].set_index("value_label").admissible_pedalling.to_dict()
+        for (cost, cond), h in g.groupby(["cost", "condition"]):
+            h = h.assign(x=h.value_label.map(xs)).sort_values("x")
+            colour = ROBUSTNESS_CONDITIONS.get(cond, "0.75")
+            picked = cond in ROBUSTNESS_CONDITIONS
+            ax.plot(h.x, h.ratio_mean, ls=ROBUSTNESS_COST_STYLE.get(cost, ":"), color=colour,
+                    lw=1.8 if picked else 0.8, zorder=3 if picked else 2,
+                    label=f"{cond.replace('_', ' ')}, {COST_NAMES.get(cost, cost)}" if picked else None)
+            if picked:
+                ax.fill_between(h.x, h.ratio_mean - h.ratio_sd.fillna(0), h.ratio_mean + h.ratio_sd.fillna(0),
+                                color=colour, alpha=0.15, lw=0)
+                filled = [bool(ok.get(lab, False)) for lab in h.value_label]
+                ax.scatter(h.x, h.ratio_mean, s=18, zorder=4, edgecolors=colour,
+                           facecolors=[colour if f else "white" for f in filled])
+        ax.axhline(1.0, color="black", lw=0.8)
+        for v in table[(table.factor == factor) & table.is_default.astype(bool)].value.unique():
+            ax.axvline(xs[str(v)], color="0.3", ls=":", lw=1)
+        ax.set_yscale("log")
+        ax.set_title(factor, loc="left", fontsize=10)
+        ax.set_xlabel(factor)
+        ax.set_ylabel("slow/fast mean activation")
+    for ax in axes.ravel()[len(factors):]:
+        ax.set_axis_off()
+    handles, names = axes.ravel()[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=min(4, max(1, len(names))), fontsize=8, frameon=False)
+    fig.suptitle("Robustness: slow/fast ratio against each factor (mean of cyclists, band s.d.; dotted: "
+                 "default; open markers: metabolic share below 0.7)", fontsize=9)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
+    return save_figure(fig, stats, out_dir, "robustness")

@@ -288,7 +288,7 @@ def test_a_solver_failure_is_retried_and_an_error_is_not(lab, tmp_path, monkeypa
     job = Job("x", "pedalling", "C01_60rpm_13Nm", "slow-fast", "act", 0)
     calls = []
 
-    def failing(processed, trial, fibres, cost, seed, options=None):
+    def failing(processed, trial, fibres, cost, seed, options=None, settings=None):
         calls.append(seed)
         return _fake_result("failed", seed)
 
@@ -296,7 +296,7 @@ def test_a_solver_failure_is_retried_and_an_error_is_not(lab, tmp_path, monkeypa
     r, extra = batch.run_job(job, lab / "processed", "k1")
     assert r.status == "failed" and calls == [0, *batch.RETRY_SEEDS] and len(extra["attempts"]) == 3
 
-    def raising(processed, trial, fibres, cost, seed, options=None):
+    def raising(processed, trial, fibres, cost, seed, options=None, settings=None):
         calls.append(seed)
         raise ZeroDivisionError("a bug while building the problem")
 
