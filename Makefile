@@ -9,7 +9,7 @@ ASL_HEADER := /usr/include/ampl-netlib-solvers/asl.h
 ASL_LIBRARY := /usr/lib/x86_64-linux-gnu/libamplsolver.so
 export PYOMO_CONFIG_DIR := $(PYOMO_DIR)
 
-.PHONY: setup test reproduce clean
+.PHONY: setup test reproduce robustness clean
 
 setup: $(VENV)/.installed $(PYNUMERO_LIB)
 	@$(PY) -m pipelines.check_setup
@@ -38,6 +38,12 @@ test: setup
 
 reproduce: setup
 	$(PY) -m pipelines.reproduce
+
+# the robustness sweeps (after the study: they reuse its processed trials and cached results);
+# JOBS=N sets the workers, SCHEDULER=ADDRESS an existing cluster
+robustness: setup
+	@[ -n "$$(ls data/processed/*/*.csv 2>/dev/null)" ] || $(PY) -m pipelines.reproduce
+	$(PY) -m pipelines.robustness $(if $(JOBS),--jobs $(JOBS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 clean:
 	rm -rf $(VENV) $(PYOMO_DIR)

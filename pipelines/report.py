@@ -57,6 +57,29 @@ def computation_lines(sims: pd.DataFrame) -> list[str]:
     return L
 
 
+def scaling_rule_lines(scaling: dict | None, sims: pd.DataFrame) -> list[str]:
+    """The scaling rule of eq. 2.4 as this run applied it (model/cost_scaling.py) and the
+    metabolic shares of J_phy it gave."""
+    if not scaling:
+        return []
+    L = ["", "## The scaling rule (eq. 2.4)", "",
+         "s_act = 1 and s_meta chosen so that the two unweighted terms of eq. 2.4 are equal, s_meta M = s_act A "
+         "(M = (1/T) int E_dot dt / (m dx), A = (1/T) int sum a^2 dt), at one reference simulation solved under "
+         "the min-activation cost, whose terms do not depend on s_meta; then fixed for every simulation "
+         "(docs/modelling-choices.md, \"The scaling rule\").", "",
+         f"- Reference: {scaling['note']}, {scaling['fibres']}, min-activation, seed {scaling['seed']}: "
+         f"M = {_fmt(scaling['meta_term'], 4)} W/(kg m), A = {_fmt(scaling['act_term'], 4)}.",
+         f"- Constants: s_meta = {_fmt(scaling['s_meta'], 4)} kg m/W, s_act = {_fmt(scaling['s_act'])}, "
+         f"w_meta = {_fmt(scaling['w_meta'])}, w_act = {_fmt(scaling['w_act'])}."]
+    meta = sims[(sims.cost == "meta") & (sims.status == "optimal")]
+    for task, g in meta.groupby("task"):
+        low = g[g.meta_share < 0.7]
+        L.append(f"- Metabolic share of J_phy, {task} (min-metabolic-activation): {_fmt(g.meta_share.min(), 3)} to "
+                 f"{_fmt(g.meta_share.max(), 3)}; below the study's 0.7 in {len(low)} of {len(g)}"
+                 + (f" ({', '.join(low.sim_id)})" if 0 < len(low) <= 8 else "") + ".")
+    return L + [""]
+
+
 def write_report(out: Path, study: dict, stage_seconds: dict[str, float], processed: Path,
                  validation: Path | None = None) -> Path:
     sims, t1, stats = study["sims"], study["table1"], study["stats"]
@@ -137,8 +160,16 @@ def write_report(out: Path, study: dict, stage_seconds: dict[str, float], proces
     L += ["", "## Table 1. Slow/fast mean-activation ratio (mean, s.d. over cyclists)", "",
           markdown_table(t1) if len(t1) else "(no data)", "", "Statistics:", "",
           markdown_table(stats) if len(stats) else "(no data)"]
+    L += scaling_rule_lines(study.get("scaling"), sims)
     from pipelines.real_cyclist import real_cyclist_section
     L += real_cyclist_section(sims, processed, out, stage_seconds)
+    robustness = out / "results" / "robustness.csv"
+    if robustness.is_file():  # python -m pipelines.robustness (make robustness) has run
+        from pipelines.findings import findings_section
+        try:
+            L += findings_section(robustness, out / "results" / "robustness_runs.json")
+        except Exception as exc:  # noqa: BLE001 - a damaged robustness.csv must not cost the report
+            L += ["## Which findings hold", "", f"{robustness} could not be read: {type(exc).__name__}: {exc}", ""]
     if not (sims.task == "isometric").any():
         L += ["No isometric task: it runs on the study's cyclist C01 of the virtual cohort, which this "
               "batch does not hold (an OpenSim-route cyclist has no static trial to place it).", ""]

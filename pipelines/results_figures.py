@@ -262,7 +262,7 @@ def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
     adm["value_label"] = [str(v) for v in adm.value]
     ncol = min(3, max(1, len(factors)))
     nrow = math.ceil(len(factors) / ncol) if factors else 1
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(max(9.0, 4.2 * ncol), 3.4 * nrow + 1.2), squeeze=False)
     stats = (d.groupby(["factor", "value_label", "cost", "condition"]).ratio
              .agg(ratio_mean="mean", ratio_sd="std", n="count").reset_index())
     for ax, factor in zip(axes.ravel(), factors):
@@ -292,14 +292,19 @@ def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
         for v in table[(table.factor == factor) & table.is_default.astype(bool)].value.unique():
             ax.axvline(xs[str(v)], color="0.3", ls=":", lw=1)
         ax.set_yscale("log")
+        from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_title(factor, loc="left", fontsize=10)
         ax.set_xlabel(factor)
         ax.set_ylabel("slow/fast mean activation")
     for ax in axes.ravel()[len(factors):]:
         ax.set_axis_off()
     handles, names = axes.ravel()[0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="lower center", ncol=min(4, max(1, len(names))), fontsize=8, frameon=False)
-    fig.suptitle("Robustness: slow/fast ratio against each factor (mean of cyclists, band s.d.; dotted: "
-                 "default; open markers: metabolic share below 0.7)", fontsize=9)
-    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
+    fig.legend(handles, names, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.suptitle("Robustness: slow/fast mean-activation ratio against each factor (mean of the cyclists, band "
+                 "s.d.; grey: the other conditions)\ndotted: the default; open markers: a metabolic share below "
+                 "0.7 in some pedalling simulation (outside the study's constraint)", fontsize=9)
+    fig.tight_layout(rect=(0, 0.1, 1, 0.93))
     return save_figure(fig, stats, out_dir, "robustness")
