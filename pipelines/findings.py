@@ -146,14 +146,15 @@ def point_findings(table: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def sweep_fractions(points: pd.DataFrame) -> pd.DataFrame:
-    """Per claim and factor: in how many of the factor's admissible values the claim holds, of
-    those that can decide it ("k/n"; "-" if none can)."""
+def sweep_fractions(points: pd.DataFrame, constrained: bool = True) -> pd.DataFrame:
+    """Per claim and factor: in how many of the factor's admissible values (all values if not
+    `constrained`) the claim holds, of those that can decide it ("k/n"; "-" if none can)."""
     out = []
     for c in CLAIMS:
         r = {"claim": c.statement}
         for factor, g in points.groupby("factor", sort=False):
-            verdicts = [v for v in g[g[f"admissible_{c.task}"]][c.name]
+            counted = g[g[f"admissible_{c.task}"]] if constrained else g
+            verdicts = [v for v in counted[c.name]
                         if v is not None and not (isinstance(v, float) and np.isnan(v))]
             r[factor] = f"{sum(bool(v) for v in verdicts)}/{len(verdicts)}" if verdicts else "-"
         out.append(r)
@@ -197,8 +198,10 @@ def findings_section(csv: Path, runs_json: Path | None = None) -> list[str]:
               "decided from it.**", ""]
     L += ["Tests (one line each; ratio = slow/fast mean activation, mean over cyclists):", ""]
     L += [f"- *{c.statement}*: {c.test}." for c in CLAIMS]
-    L += ["", f"A value at which any min-metabolic-activation simulation has a metabolic share below "
-          f"{MIN_METABOLIC_SHARE} of J_phy (or failed) is outside the study's constraint and not counted.", ""]
+    L += ["", f"A value at which any min-metabolic-activation simulation of the task a claim reads (pedalling, "
+          f"or the isometric ramp) has a metabolic share below {MIN_METABOLIC_SHARE} of J_phy, or failed to "
+          "converge, is outside the study's constraint and not counted for that claim.", ""]
+    L += [f"Note: {n}." for n in runs.get("notes", [])] + ([""] if runs.get("notes") else [])
     for factor, g in points.groupby("factor", sort=False):
         parts = []
         for task in ("pedalling", "isometric"):
@@ -209,13 +212,19 @@ def findings_section(csv: Path, runs_json: Path | None = None) -> list[str]:
         defaults = ", ".join(_value_label(v) for v in g[g.is_default].value) or "not in the sweep"
         L.append(f"- {factor} (default {defaults}): " + "; ".join(parts) + ".")
     L += ["", "Fraction of each sweep's admissible values in which the claim holds:", "",
-          markdown_table(sweep_fractions(points)), ""]
+          markdown_table(sweep_fractions(points)), "",
+          "The same, counting every value that solved, inside the share constraint or not (for the isometric "
+          "claims, which no value of these sweeps brings inside it):", "",
+          markdown_table(sweep_fractions(points, constrained=False)), ""]
     if runs.get("sweeps"):
         L += ["| sweep | values | simulations (solved / cached) | wall time (s) | workers | dominated by |",
               "|---|---|---|---|---|---|"]
         for f, r in runs["sweeps"].items():
             L.append(f"| {f} | {r.get('values')} | {r.get('solved', 0)} / {r.get('cached', 0)} | "
-                     f"{r.get('wall_s', float('nan')):.1f} | {r.get('workers')} | {r.get('dominated_by', '')} |")
+                     f"{r.get('wall_s', float('nan')):.1f} | {r.get('workers')} | {r.get('dominated_by', '')} "
+                     f"(summed over the results: Ipopt {r.get('solve_s_sum', 0):.0f} s, model builds "
+                     f"{r.get('build_s_sum', 0):.0f} s; inputs {r.get('inputs_s', 0):.0f} s, scaling rule "
+                     f"{r.get('scaling_rule_s', 0):.0f} s) |")
         L += ["", f"Whole sweep: {runs.get('wall_s', float('nan')):.1f} s wall time on {runs.get('workers')} "
               f"workers ({runs.get('machine', '')}).", ""]
     if (Path(csv).parent.parent / "figures" / "robustness.png").is_file():
