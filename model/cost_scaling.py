@@ -18,7 +18,8 @@ scaled, unweighted terms are equal there,
     s_meta M_ref = s_act A_ref   =>   s_meta = s_act A_ref / M_ref     (units kg m W^-1),
 
 then keep s_meta and s_act fixed for every simulation; w_meta and w_act = 1 - w_meta then say how
-much each term weighs at the reference. The reference is the min-activation optimum because its
+much each term weighs at the reference (RULE_W_META: chosen by the study's other constraint, a
+metabolic share of J_phy above 70 % in every simulation). The reference is the min-activation optimum because its
 terms do not depend on s_meta (that cost does not contain it), so the rule needs one solve and
 no iteration; a fixed point of the metabolic optimum would make s_meta depend on itself
 (docs/modelling-choices.md, "The scaling rule").
@@ -33,6 +34,12 @@ from model.defaults import CostConstants, ModelSettings
 #: s_act of the rule: the activation term is left as eq. 2.3 has it (dimensionless, of order
 #: 0.01-1), and the metabolic term is scaled to it.
 RULE_S_ACT = 1.0
+#: w_meta of the rule (w_act = 1 - w_meta): the lowest value of the robustness grid
+#: (pipelines.robustness.W_META_VALUES) at which every pedalling simulation of the study keeps the
+#: metabolic share of J_phy above the study's 0.7 with s_meta from the rule (at 0.9, 60 rpm /
+#: 44 N m had 0.67); chosen by that constraint alone. No w_meta up to 0.99 brings the isometric
+#: task there (docs/modelling-choices.md, "The scaling rule").
+RULE_W_META = 0.95
 
 
 def equal_terms_scaling(meta_term: float, act_term: float, s_act: float = RULE_S_ACT) -> tuple[float, float]:
@@ -55,12 +62,17 @@ def scaled_constants(constants: CostConstants, meta_term: float, act_term: float
 
 
 def scaled_settings(settings: ModelSettings, reference_terms: dict[str, float],
-                    s_act: float = RULE_S_ACT) -> ModelSettings:
+                    s_act: float = RULE_S_ACT, w_meta: float | None = RULE_W_META) -> ModelSettings:
     """`settings` with the rule applied from a reference simulation's terms (a Result's
-    `terms`: "meta_term" and "act_term", model.results.eq24_terms). The reference must have
-    been solved with the same curves and peak efficiencies, which fix its metabolic term."""
+    `terms`: "meta_term" and "act_term", model.results.eq24_terms): s_meta and s_act, and the
+    weights w_meta, w_act = 1 - w_meta (None keeps the settings' own weights). The reference
+    must have been solved with the same curves and peak efficiencies, which fix its metabolic
+    term."""
     try:
         meta, act = reference_terms["meta_term"], reference_terms["act_term"]
     except KeyError as exc:
         raise ValueError(f"the reference simulation's terms lack {exc}; rerun it with this version") from None
-    return replace(settings, cost_constants=scaled_constants(settings.cost_constants, meta, act, s_act))
+    c = scaled_constants(settings.cost_constants, meta, act, s_act)
+    if w_meta is not None:
+        c = replace(c, w_meta=float(w_meta), w_act=round(1.0 - float(w_meta), 12))
+    return replace(settings, cost_constants=c)

@@ -101,16 +101,13 @@ class CostConstants:
 
     s_phy: float = 1.0
     s_track: float = 100.0
-    #: s_meta and s_act here are placeholders: the study sets them by the scaling rule
-    #: (model/cost_scaling.py) from its reference simulation, whose cost does not contain them
+    #: s_meta, s_act, w_meta and w_act here are the constants before the study's scaling rule
+    #: (model/cost_scaling.py), for a problem built on its own; the study replaces them by the
+    #: rule's (s_meta from its reference simulation, w_meta = RULE_W_META)
     s_meta: float = 1.0
     s_act: float = 1.0
-    #: the lowest w_meta of the robustness sweep (pipelines.robustness.W_META_VALUES) at which every
-    #: pedalling simulation of the study keeps the metabolic share of J_phy above the study's 0.7
-    #: under the scaling rule (0.9 left 60 rpm / 44 N m at 0.67); no w_meta up to 0.99 brings the
-    #: isometric task there (docs/modelling-choices.md, "The scaling rule")
-    w_meta: float = 0.95
-    w_act: float = 0.05
+    w_meta: float = 0.9
+    w_act: float = 0.1
 
 
 DEFAULT_COST_CONSTANTS = CostConstants()

@@ -225,8 +225,11 @@ def findings_section(csv: Path, runs_json: Path | None = None) -> list[str]:
                      f"(summed over the results: Ipopt {r.get('solve_s_sum', 0):.0f} s, model builds "
                      f"{r.get('build_s_sum', 0):.0f} s; inputs {r.get('inputs_s', 0):.0f} s, scaling rule "
                      f"{r.get('scaling_rule_s', 0):.0f} s) |")
-        L += ["", f"Whole sweep: {runs.get('wall_s', float('nan')):.1f} s wall time on {runs.get('workers')} "
-              f"workers ({runs.get('machine', '')}).", ""]
+        total = sum(r.get("wall_s", 0.0) for r in runs["sweeps"].values())
+        workers = sorted({r.get("workers") for r in runs["sweeps"].values()}, key=str)
+        L += ["", f"All sweeps: {total:.1f} s wall time (the sum of the rows above; workers: "
+              f"{', '.join(map(str, workers))}) on {runs.get('machine', '')}; the last run "
+              f"({runs.get('computed_utc', '')} UTC) took {runs.get('wall_s', float('nan')):.1f} s.", ""]
     if (Path(csv).parent.parent / "figures" / "robustness.png").is_file():
         L += ["![Robustness](figures/robustness.png)", ""]
     return L

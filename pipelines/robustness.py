@@ -23,6 +23,7 @@ section "Which findings hold". `--factors` runs a subset and keeps the other fac
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -34,6 +35,7 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
+from model.cost_scaling import RULE_W_META
 from model.defaults import DEFAULT_SETTINGS, PEAK_EFFICIENCY_SOURCES, ModelSettings
 from pipelines.atomic import write_atomic, write_text_atomic
 from pipelines.batch import Job, run_batch, study_jobs
@@ -82,7 +84,7 @@ class SettingsFactor:
 
 
 SETTINGS_FACTORS: dict[str, SettingsFactor] = {
-    "w_meta": SettingsFactor(W_META_VALUES, DEFAULT_SETTINGS.cost_constants.w_meta, _weights),
+    "w_meta": SettingsFactor(W_META_VALUES, RULE_W_META, _weights),
     "peak_efficiency": SettingsFactor(tuple(PEAK_EFFICIENCY_SOURCES), next(iter(PEAK_EFFICIENCY_SOURCES)), _efficiencies),
     "meta_ecc_floor": SettingsFactor(META_ECC_FLOORS, DEFAULT_SETTINGS.curves.meta_ecc_floor, _floor),
 }
@@ -213,7 +215,8 @@ def run_factor(factor: str, processed: Path, cache: Path, inputs_root: Path, exe
         rows, _ = run_batch(folder, cache, jobs, workers, progress, executor=executor)
         row_of = dict(zip(distinct, rows))  # run_batch keeps the jobs' order
         for p in pts:
-            refs[p.key] = rule_from_row(p.settings, row_of[_reference_settings(p)], note)[0]
+            w = p.value if p.factor == "w_meta" else None  # the sweep's own weight, else the rule's
+            refs[p.key] = rule_from_row(p.settings, row_of[_reference_settings(p)], note, w_meta=w)[0]
     t_refs = time.perf_counter() - t0 - t_inputs
     tables, stats = [], {"solved": 0, "cached": 0}
     for folder, pts in _by_folder(points, lambda p: p.processed).items():
@@ -294,14 +297,13 @@ def write_outputs(table: pd.DataFrame, runs: dict, out: Path) -> list[Path]:
     """robustness.csv (rows of other factors already there kept), robustness_runs.json, and the
     figure; returns the paths written."""
     csv, js = out / "results" / "robustness.csv", out / "results" / "robustness_runs.json"
-    if csv.is_file() and not runs.get("quick"):
+    prev = json.loads(js.read_text()) if js.is_file() else {}
+    if csv.is_file() and not runs.get("quick") and not prev.get("quick", True):
+        # a subset of the factors: the other factors' rows and timings of a full run stay
         old = pd.read_csv(csv)
         table = pd.concat([old[~old.factor.isin(table.factor.unique())], table], ignore_index=True)
-        if js.is_file():
-            prev = json.loads(js.read_text())
-            if not prev.get("quick"):
-                runs["sweeps"] = {**{k: v for k, v in prev.get("sweeps", {}).items() if k not in runs["sweeps"]},
-                                  **runs["sweeps"]}
+        runs["sweeps"] = {**{k: v for k, v in prev.get("sweeps", {}).items() if k not in runs["sweeps"]},
+                          **runs["sweeps"]}
     write_atomic(csv, lambda p: table.to_csv(p, index=False, float_format="%.6g"))
     write_text_atomic(js, json.dumps(runs, indent=1, default=str) + "\n")
     from pipelines.results_figures import robustness_figure
@@ -320,16 +322,16 @@ def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, f
     if quick:
         names = names[:1]
     workers = workers or os.cpu_count() or 1
-    ex = executor or make_executor(workers, scheduler)
     t0 = time.perf_counter()
     tables, sweeps = [], {}
-    for f in names:
-        table, run = run_factor(f, processed, cache, inputs_root, ex, workers, quick, progress)
-        tables.append(table)
-        sweeps[f] = run
-        if progress:
-            print(f"  {f}: {run['values']} values, {run['solved']} solved, {run['cached']} cached, "
-                  f"{run['wall_s']:.1f} s (dominated by {run['dominated_by']})")
+    with contextlib.nullcontext(executor) if executor is not None else make_executor(workers, scheduler) as ex:
+        for f in names:
+            table, run = run_factor(f, processed, cache, inputs_root, ex, workers, quick, progress)
+            tables.append(table)
+            sweeps[f] = run
+            if progress:
+                print(f"  {f}: {run['values']} values, {run['solved']} solved, {run['cached']} cached, "
+                      f"{run['wall_s']:.1f} s (dominated by {run['dominated_by']})")
     note = input_factors()[3]
     runs = {"sweeps": sweeps, "wall_s": time.perf_counter() - t0, "workers": workers,
             "scheduler": scheduler or "processes", "machine": machine_description(), "quick": quick,

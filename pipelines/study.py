@@ -80,14 +80,16 @@ def reference_job(trial: str, settings: ModelSettings, seed: int = 0) -> Job:
     return Job(f"{trial}_{fibres}_act_scaling-reference", "pedalling", trial, fibres, "act", seed, settings)
 
 
-def rule_from_row(settings: ModelSettings, row: dict, note: str = "") -> tuple[ModelSettings, dict]:
+def rule_from_row(settings: ModelSettings, row: dict, note: str = "",
+                  w_meta: float | None = None) -> tuple[ModelSettings, dict]:
     """The settings with the scaling rule applied from the reference's result `row` (a
-    run_batch row), and what the report says about it. Raises if the reference did not solve."""
-    from model.cost_scaling import scaled_settings
+    run_batch row), and what the report says about it; `w_meta` None takes the rule's
+    (RULE_W_META). Raises if the reference did not solve."""
+    from model.cost_scaling import RULE_W_META, scaled_settings
     if row.get("status") != "optimal":
         raise RuntimeError(f"the scaling rule's reference simulation {row.get('sim_id')} did not solve "
                            f"({row.get('status')}: {row.get('message')}); s_meta cannot be set without it")
-    derived = scaled_settings(settings, row["terms"])
+    derived = scaled_settings(settings, row["terms"], w_meta=RULE_W_META if w_meta is None else w_meta)
     c = derived.cost_constants
     info = {"trial": row["trial"], "fibres": row["fibres"], "cost": row["cost"], "seed": row.get("seed"),
             "note": note, "meta_term": row["terms"]["meta_term"], "act_term": row["terms"]["act_term"],

@@ -19,8 +19,12 @@ def test_the_rule_on_known_terms_gives_the_expected_s_meta():
     assert c == replace(DEFAULT_COST_CONSTANTS, s_meta=pytest.approx(0.025), s_act=1.0)
     assert (c.w_meta, c.w_act, c.s_phy, c.s_track) == (DEFAULT_COST_CONSTANTS.w_meta, DEFAULT_COST_CONSTANTS.w_act,
                                                        DEFAULT_COST_CONSTANTS.s_phy, DEFAULT_COST_CONSTANTS.s_track)
+    from model.cost_scaling import RULE_W_META
     s = scaled_settings(DEFAULT_SETTINGS, {"meta_term": 0.08, "act_term": 0.002})
     assert s.cost_constants.s_meta == pytest.approx(0.025) and s.curves == DEFAULT_SETTINGS.curves
+    assert (s.cost_constants.w_meta, s.cost_constants.w_act) == pytest.approx((RULE_W_META, 1 - RULE_W_META))
+    kept = scaled_settings(DEFAULT_SETTINGS, {"meta_term": 0.08, "act_term": 0.002}, w_meta=None)
+    assert kept.cost_constants.w_meta == DEFAULT_SETTINGS.cost_constants.w_meta
 
 
 @pytest.mark.parametrize("meta, act", [(0.0, 0.1), (0.1, 0.0), (math.nan, 0.1), (0.1, math.inf), (-1.0, 0.1)])
