@@ -91,14 +91,23 @@ SETTINGS_FACTORS: dict[str, SettingsFactor] = {
 SEED_FACTOR = "seed"
 
 
+def inputs_module_present() -> bool:
+    """pipelines/robustness_inputs.py in this checkout (an installed copy of another checkout
+    may not match this code)."""
+    return (Path(__file__).resolve().parent / "robustness_inputs.py").is_file()
+
+
 def input_factors() -> tuple[dict[str, tuple], dict[str, Any], Callable | None, str]:
     """The input factors of pipelines.robustness_inputs (values, defaults, prepare_inputs) and a
     note; empty with a note saying why when that module is not there."""
+    if not inputs_module_present():
+        return {}, {}, None, ("input factors (mesh, ankle and knee range) left out: "
+                              "pipelines/robustness_inputs.py is not in this checkout")
     try:
         from pipelines import robustness_inputs as ri
     except ImportError as exc:
         return {}, {}, None, (f"input factors (mesh, ankle and knee range) left out: "
-                              f"pipelines.robustness_inputs is not available ({exc})")
+                              f"pipelines.robustness_inputs cannot be imported ({exc})")
     defaults = dict(getattr(ri, "INPUT_DEFAULTS", {}))
     if "nodes" in ri.INPUT_FACTORS and "nodes" not in defaults:
         from pipelines.processing.settings import NODES
@@ -323,19 +332,29 @@ def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, f
         names = names[:1]
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()
-    tables, sweeps = [], {}
+    tables, sweeps, failed = [], {}, {}
     with contextlib.nullcontext(executor) if executor is not None else make_executor(workers, scheduler) as ex:
         for f in names:
-            table, run = run_factor(f, processed, cache, inputs_root, ex, workers, quick, progress)
+            try:
+                table, run = run_factor(f, processed, cache, inputs_root, ex, workers, quick, progress)
+            except KeyboardInterrupt:
+                raise
+            except Exception as exc:  # noqa: BLE001 - one sweep that cannot run does not cost the others
+                failed[f] = f"{type(exc).__name__}: {exc}"
+                print(f"  {f}: failed ({failed[f]})", file=sys.stderr)
+                continue
             tables.append(table)
             sweeps[f] = run
             if progress:
                 print(f"  {f}: {run['values']} values, {run['solved']} solved, {run['cached']} cached, "
                       f"{run['wall_s']:.1f} s (dominated by {run['dominated_by']})")
     note = input_factors()[3]
+    notes = ([note] if note else []) + [f"the sweep {f} could not run: {why}" for f, why in failed.items()]
     runs = {"sweeps": sweeps, "wall_s": time.perf_counter() - t0, "workers": workers,
             "scheduler": scheduler or "processes", "machine": machine_description(), "quick": quick,
-            "notes": [note] if note else [], "computed_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
+            "notes": notes, "failed_sweeps": failed, "computed_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
+    if not tables:
+        raise RuntimeError("no sweep could run: " + "; ".join(notes))
     table = pd.concat(tables, ignore_index=True)
     paths = write_outputs(table, runs, out)
     return {"table": table, "runs": runs, "paths": paths}
@@ -377,7 +396,7 @@ def main(argv=None) -> int:
     t = res["table"]
     print(f"robustness: {len(t)} rows, {(t.status != 'optimal').sum()} not solved; wall time "
           f"{res['runs']['wall_s']:.1f} s on {res['runs']['workers']} workers")
-    return 0
+    return 1 if res["runs"]["failed_sweeps"] else 0
 
 
 if __name__ == "__main__":

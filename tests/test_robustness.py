@@ -124,7 +124,9 @@ def test_an_input_factor_runs_on_the_prepared_trials(virtual_lab, sweep_cache, t
                                  INPUT_DEFAULTS={"knee_range_deg": 81.0}, prepare_inputs=prepare_inputs)
     monkeypatch.setitem(sys.modules, "pipelines.robustness_inputs", fake)
     import pipelines
+    import pipelines.robustness as rb
     monkeypatch.setattr(pipelines, "robustness_inputs", fake, raising=False)
+    monkeypatch.setattr(rb, "inputs_module_present", lambda: True)
     res = run_robustness(processed, tmp_path / "paper", sweep_cache, tmp_path / "inputs", ["knee_range_deg"],
                          workers=1, quick=True, progress=False)
     t = res["table"]
