@@ -48,9 +48,14 @@ def test_cache_key_changes_with_what_the_result_depends_on(lab, monkeypatch):
     assert cache_key(replace(job, seed=1), processed, v) != k
     assert cache_key(replace(job, cost="act"), processed, v) != k
     assert cache_key(job, processed, v + "changed") != k
-    monkeypatch.setattr(batch, "DEFAULT_COST_CONSTANTS", replace(batch.DEFAULT_COST_CONSTANTS, w_meta=0.8))
-    assert cache_key(job, processed, v) != k
-    monkeypatch.undo()
+    from model.defaults import DEFAULT_SETTINGS
+    c = DEFAULT_SETTINGS.cost_constants
+    for settings in (replace(DEFAULT_SETTINGS, cost_constants=replace(c, w_meta=0.8, w_act=0.2)),
+                     replace(DEFAULT_SETTINGS, cost_constants=replace(c, s_meta=0.5)),
+                     replace(DEFAULT_SETTINGS, curves=replace(DEFAULT_SETTINGS.curves, meta_ecc_floor=0.3)),
+                     replace(DEFAULT_SETTINGS, peak_efficiency_slow=0.25)):
+        assert cache_key(replace(job, settings=settings), processed, v) != k
+    assert cache_key(replace(job, settings=replace(DEFAULT_SETTINGS)), processed, v) == k
     other = Job("y", "pedalling", "C01_80rpm_14Nm", "slow-fast", "meta", 0)
     assert cache_key(other, processed, v) != k
 
@@ -283,7 +288,7 @@ def test_a_solver_failure_is_retried_and_an_error_is_not(lab, tmp_path, monkeypa
     job = Job("x", "pedalling", "C01_60rpm_13Nm", "slow-fast", "act", 0)
     calls = []
 
-    def failing(processed, trial, fibres, cost, seed, options=None):
+    def failing(processed, trial, fibres, cost, seed, options=None, settings=None):
         calls.append(seed)
         return _fake_result("failed", seed)
 
@@ -291,7 +296,7 @@ def test_a_solver_failure_is_retried_and_an_error_is_not(lab, tmp_path, monkeypa
     r, extra = batch.run_job(job, lab / "processed", "k1")
     assert r.status == "failed" and calls == [0, *batch.RETRY_SEEDS] and len(extra["attempts"]) == 3
 
-    def raising(processed, trial, fibres, cost, seed, options=None):
+    def raising(processed, trial, fibres, cost, seed, options=None, settings=None):
         calls.append(seed)
         raise ZeroDivisionError("a bug while building the problem")
 
