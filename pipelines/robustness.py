@@ -157,13 +157,29 @@ def sweep_points(factor: str, processed: Path, inputs_root: Path, quick: bool = 
     values, defaults, prepare, note = input_factors()
     if factor not in values:
         raise ValueError(f"unknown factor {factor!r}; known: {', '.join(all_factors())}" + (f" ({note})" if note else ""))
+    if factor not in defaults:  # the lab draws it per cyclist: the default is what its data have
+        defaults[factor] = measured_default(factor, processed)
     chosen = _quick_values(values[factor], defaults.get(factor)) if quick else values[factor]
-    points = []
+    points = [] if any(_same(v, defaults[factor]) for v in chosen) else [
+        Point(factor, defaults[factor], True, processed)]
     for v in chosen:
-        default = factor in defaults and _same(v, defaults[factor])
+        default = _same(v, defaults[factor])
         folder = processed if default else Path(prepare(factor, v, inputs_root, seed=0))
         points.append(Point(factor, v, default, folder))
-    return points
+    return sorted(points, key=lambda p: float(p.value))
+
+
+def measured_default(factor: str, processed: Path) -> float:
+    """The study's own value of an input factor the virtual lab draws per cyclist (ankle range,
+    knee range from the bike fit): the mean over its processed pedalling trials, deg, to 0.1."""
+    from pipelines.robustness_inputs import measure_achieved
+    from pipelines.virtual_lab.cohort import cohort_ids
+    cohort = set(cohort_ids())  # the sweeps vary the virtual cohort, not the real cyclist
+    trials = [t for name, t in measure_achieved(processed).items() if name.split("_")[0] in cohort]
+    values = [t[factor] for t in trials if factor in t]
+    if not values:
+        raise ValueError(f"{processed}: no processed pedalling trial to measure the default {factor} from")
+    return round(sum(values) / len(values), 1)
 
 
 def _quick_values(values: tuple, default) -> tuple:
