@@ -47,8 +47,9 @@ from pipelines.study import reference_job, reference_trial, rule_from_row
 W_META_VALUES = (0.5, 0.7, 0.9, 0.95, 0.97, 0.98, 0.985, 0.99)
 #: lengthening floor of the metabolic curve, fractions of phi(0); the issue asks for 0.3, 0.5 and
 #: 1.0, but the C2 tail joined to Minetti's slope at v = 0 must fall from phi(0), so 1.0 cannot be
-#: represented and 0.9 is the nearest (docs/modelling-choices.md)
-META_ECC_FLOORS = (0.3, 0.5, 0.7, 0.9)
+#: represented; 0.99 stands for it (lengthening as dear as isometric to within 1 %; the tail then
+#: falls to it within a few hundredths of V0), docs/modelling-choices.md
+META_ECC_FLOORS = (0.3, 0.5, 0.7, 0.9, 0.99)
 #: seeds of the random initial guess
 SEEDS = (0, 1, 2, 3, 4)
 #: what --quick runs: two values of one factor, one cyclist, one condition
