@@ -86,6 +86,17 @@ PEAK_EFFICIENCY_FAST = 0.23
 #: (pipelines/robustness.py); docs/modelling-choices.md cites each.
 PEAK_EFFICIENCY_SOURCES: dict[str, tuple[float, float]] = {
     "barclay2004": (PEAK_EFFICIENCY_SLOW, PEAK_EFFICIENCY_FAST),
+    # the same paper's net efficiency (work over initial + recovery enthalpy, 10 contractions):
+    # soleus 0.126 +/- 0.007, EDL 0.117 +/- 0.005 - the whole metabolic cost, not only the
+    # contractile one
+    "barclay2004_net": (0.126, 0.117),
+    # He, Bottinelli, Pellegrino, Ferenczi & Reggiani (2000) Biophys J 79:945: human permeabilised
+    # single fibres, 12 C; maximum efficiency "similar (0.21-0.27) for all fiber types" (type 1,
+    # 2A, 2A-2B): both at the range's midpoint, i.e. no difference between the types
+    "he2000_human": (0.24, 0.24),
+    # Curtin & Woledge (1993), dogfish myotomal fibres in sinusoidal work loops, 12 C: red (slow)
+    # 0.507 +/- 0.045 (J Exp Biol 185:195), white (fast) 0.41 +/- 0.02 (J Exp Biol 183:137)
+    "curtin_woledge1993": (0.507, 0.41),
 }
 
 
