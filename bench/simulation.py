@@ -74,7 +74,7 @@ def bench(processed: Path, task: str, trials: list[str], repeats: int, route: st
             {"task": task, "stage": "warm_total", "seconds": med("total"), "ipopt_iterations": it}]
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--processed", type=Path, default=Path("data/processed"))
     ap.add_argument("--out", type=Path, default=Path("paper/results/bench_simulation.csv"))
@@ -82,12 +82,25 @@ def main(argv=None) -> int:
     ap.add_argument("--solver-route", choices=["compiled", "reference"], default=None)
     ap.add_argument("--if-stale", action="store_true",
                     help="do nothing if --out was written by this code from these trials (a cached rerun)")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def current(argv=None) -> bool:
+    """True when --out was written by this code from these trials (what --if-stale skips on);
+    cheap, so `pipelines.reproduce` asks before starting a process for the benchmark."""
+    return _current(_parser().parse_args(argv))
+
+
+def _current(args) -> bool:
+    key_file = args.out.with_suffix(".key")
+    return args.out.is_file() and key_file.is_file() and key_file.read_text() == inputs_key(args)
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
     import pandas as pd
     from pipelines.atomic import write_atomic, write_text_atomic
-    key = inputs_key(args)
-    key_file = args.out.with_suffix(".key")
-    if args.if_stale and args.out.is_file() and key_file.is_file() and key_file.read_text() == key:
+    if args.if_stale and _current(args):
         print(f"{args.out} is current (same code and trials): not measured again")
         return 0
     load = os.getloadavg()
@@ -98,7 +111,7 @@ def main(argv=None) -> int:
     df = pd.DataFrame(rows)
     print(df.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
     write_atomic(args.out, lambda p: df.to_csv(p, index=False, float_format="%.4f"))
-    write_text_atomic(key_file, key)
+    write_text_atomic(args.out.with_suffix(".key"), inputs_key(args))
     print(f"wrote {args.out}")
     return 0
 

@@ -2,14 +2,40 @@
 with every simulation (so a cached result keeps the machine that produced it) and in the report."""
 from __future__ import annotations
 
+import json
 import os
 import platform
+import sys
 from functools import lru_cache
+from pathlib import Path
+
+#: the last description, stamped on a fingerprint of what it names (MACHINE_STAMP overrides):
+#: importing cyipopt to ask its Ipopt version costs a second (it imports scipy)
+MACHINE_STAMP = Path(os.environ.get("MACHINE_STAMP", Path(__file__).resolve().parents[1] / "data" / "machine.json"))
 
 
 @lru_cache(maxsize=1)
 def machine_description() -> str:
     """Host, platform, cores, Python, Pyomo and Ipopt versions, e.g. for the report's timings."""
+    from pipelines.check_setup import _package
+    key = json.dumps([platform.node(), platform.platform(), os.cpu_count(), sys.version,
+                      _package("pyomo", "pyomo"), _package("cyipopt", "cyipopt-wheels")], default=str)
+    try:
+        stamp = json.loads(MACHINE_STAMP.read_text())
+        if stamp.get("key") == key:
+            return stamp["description"]
+    except (OSError, ValueError, KeyError):
+        pass
+    description = _describe()
+    try:
+        from pipelines.atomic import write_text_atomic
+        write_text_atomic(MACHINE_STAMP, json.dumps({"key": key, "description": description}) + "\n")
+    except OSError:  # a read-only checkout: described again next time
+        pass
+    return description
+
+
+def _describe() -> str:
     import pyomo
     try:
         import cyipopt

@@ -39,6 +39,7 @@ from pipelines.processing.trial import (FORCE_CHANNELS, TrialError, check_forces
 from pipelines.recordings import RecordingError, read_recording, validate
 from pipelines.recordings.recording import FORCE_UNITS
 from pipelines.recordings.subject import read_subject
+from pipelines.processing.summary import summary_lines  # noqa: F401 - its home was here
 
 
 @dataclass(frozen=True)
@@ -422,25 +423,6 @@ def process_all(raw: Path, out: Path, truth: Path | None = None,
         process_subject(folder, out, ms, report, truth, options)
     write_text_atomic(out / "processing_report.json", report.to_json())
     return report
-
-
-def summary_lines(processed: Path) -> list[str]:
-    """Markdown lines for the report: what processing refused, overrode and removed (from
-    <processed>/processing_report.json); empty if all went through unremarked."""
-    path = processed / "processing_report.json"
-    if not path.is_file():
-        return []
-    d = json.loads(path.read_text())
-    L = []
-    if d["failed"]:
-        L += ["", "**Trials not processed** (docs/bad-input.md)", ""]
-        L += [f"- {k}: {v}" for k, v in d["failed"].items()]
-    if d["warnings"]:
-        L += ["", "**Checks overridden on purpose, and lab frames rotated**", ""] + [f"- {w}" for w in d["warnings"]]
-    if d["removed"]:
-        L += ["", "**Stale processed files removed** (not produced by the last processing run)", ""]
-        L += [f"- {r}" for r in d["removed"]]
-    return L
 
 
 def main(argv=None) -> int:

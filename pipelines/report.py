@@ -184,7 +184,7 @@ def write_report(out: Path, study: dict, stage_seconds: dict[str, float], proces
         L += ["", "Biomechanics pipeline against the virtual lab's truth (max over trials): "
               f"knee angle RMSE {_fmt(v.knee_angle_rmse_deg.max())} deg, ankle angle {_fmt(v.ankle_angle_rmse_deg.max())} deg, "
               f"ankle torque RMSE {_fmt(v.ankle_torque_rmse_nm.max())} N m (r^2 at least {_fmt(v.ankle_torque_r2.min(), 4)})."]
-    from pipelines.process import summary_lines
+    from pipelines.processing.summary import summary_lines
     L += summary_lines(processed)
     b = out / "results" / "bench_simulation.csv"
     L += ["", "## Timings", "", "| stage | seconds |", "|---|---|"]

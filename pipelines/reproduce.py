@@ -18,13 +18,41 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
-from pipelines import figures
-from pipelines.check_setup import main as check_setup
+from pipelines.stage_cache import Stage, stamp_path
 
-Stage = tuple[str, Callable[[argparse.Namespace], None]]
+StageFn = tuple[str, Callable[[argparse.Namespace], None]]
+#: the stage modules a stage runs (what they import is found by pipelines.stage_cache)
+PROCESSING_CODE = ("pipelines.process", "pipelines.process_opensim", "pipelines.velocity_at_peak_force")
+VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.__main__", "pipelines.virtual_lab.figure")
+FIGURES_CODE = ("pipelines.figures",)
+RESULTS_CODE = ("pipelines.study",)
+
+
+def _reused(args: argparse.Namespace, stage: str, record: dict) -> None:
+    """A stage whose stamp matched: say so, and report again the problems it found when it ran."""
+    args.reused.add(stage)
+    print("  (up to date: inputs, code and options unchanged; outputs as written)")
+    for line in record.get("lines", []):
+        print(line)
+    args.problems += record.get("problems", [])
+
+
+def _virtual_lab_stage(args: argparse.Namespace) -> Stage:
+    from pipelines.reference_data import reference_dir
+    return Stage("virtual lab", stamp_path(args.out / "figures", "virtual_lab"),
+                 inputs=[args.raw, args.truth, reference_dir()], code=VIRTUAL_LAB_CODE,
+                 options={"seed": args.seed, "raw": str(args.raw), "truth": str(args.truth),
+                          "figures": str(args.out / "figures")})
 
 
 def _virtual_lab(args: argparse.Namespace) -> None:
+    """Record the cohort if data/raw needs it, and draw the lab's figures; reused when the
+    recordings, the truth, the lab's code and the seed are those of the last run."""
+    stage = _virtual_lab_stage(args)
+    record = stage.up_to_date()
+    if record is not None:
+        return _reused(args, "virtual lab", record)
+    stage.begin()
     from pipelines.virtual_lab.__main__ import record_cohort, stale_lab_recordings
     from pipelines.virtual_lab.figure import lab_vs_real_figure, virtual_lab_figure
     stale = stale_lab_recordings(args.raw, args.seed)
@@ -35,17 +63,52 @@ def _virtual_lab(args: argparse.Namespace) -> None:
         print(f"  {args.raw} already holds recordings: not recording new ones")
     else:
         record_cohort(args.raw, args.truth, seed=args.seed)
+    outputs = []
     if any(args.truth.glob("*/*_truth.json")):
         for path in virtual_lab_figure(args.raw, args.truth, args.out / "figures"):
             print(f"  wrote {path}")
+            outputs.append(path)
         for path in lab_vs_real_figure(args.truth, args.out / "figures"):
             print(f"  wrote {path}")
+            outputs.append(path)
+    stage.done(outputs)
+
+
+def _processing_stage(args: argparse.Namespace) -> Stage:
+    """Processing's inputs: the recordings, the lab's truth (validation), the reference data (the
+    reference model, the real cyclist) and the real cyclist's folder; its options as given."""
+    from pipelines.reference_data import reference_dir
+    real = [Path(args.real_cyclist)] if args.real_cyclist is not None else []
+    return Stage("processing", stamp_path(args.processed, "processing"),
+                 inputs=[args.raw, args.truth, reference_dir(), *real], code=PROCESSING_CODE,
+                 options={"raw": str(args.raw), "truth": str(args.truth), "processed": str(args.processed),
+                          "out": str(args.out), "allow": sorted(args.allow), "rotate_lab": args.rotate_lab,
+                          "real_cyclist": str(args.real_cyclist)})
 
 
 def _process(args: argparse.Namespace) -> None:
+    """Process the recordings and the real cyclist; reused (nothing rewritten) when the stamp
+    matches, reporting the trials that failed when it ran."""
+    stage = _processing_stage(args)
+    record = stage.up_to_date()
+    if record is not None:
+        return _reused(args, "processing", record)
+    stage.begin()
+    problems_before = len(args.problems)
+    validation = args.out / "results" / "pipeline_validation.csv"
+    velocity = args.out / "results" / "velocity_at_peak_force.csv"
+    failed = _process_recordings(args, validation, velocity)
+    # what a reuse reports again: the same problems, with the trials that failed and why
+    lines = [f"  FAILED {name}: {why}" for name, why in failed.items()]
+    stage.done([args.processed, validation, velocity],
+               {"problems": args.problems[problems_before:], "lines": lines, "failed": failed})
+
+
+def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Path) -> dict[str, str]:
+    """Processing proper; returns the trials that failed (name: why), the real cyclist's too."""
+    import json
     from pipelines.process import main as process
-    argv = ["--raw", str(args.raw), "--out", str(args.processed),
-            "--validation", str(args.out / "results" / "pipeline_validation.csv")]
+    argv = ["--raw", str(args.raw), "--out", str(args.processed), "--validation", str(validation)]
     if any(args.truth.glob("*/*_truth.json")):
         argv += ["--truth", str(args.truth)]
     argv += [x for check in args.allow for x in ("--allow", check)]
@@ -55,68 +118,125 @@ def _process(args: argparse.Namespace) -> None:
         print("  some trials failed (listed above); the rest goes on")
     if any(args.processed.glob("*/*.csv")):
         from pipelines.velocity_at_peak_force import write_velocity_table
-        out = args.out / "results" / "velocity_at_peak_force.csv"
-        write_velocity_table(args.processed, out)
-        print(f"  wrote {out}")
-    _real_cyclist(args)
+        write_velocity_table(args.processed, velocity)
+        print(f"  wrote {velocity}")
+    report = args.processed / "processing_report.json"
+    failed = json.loads(report.read_text())["failed"] if report.is_file() else {}
+    return failed | _real_cyclist(args)
 
 
-def _real_cyclist(args: argparse.Namespace) -> None:
+def _real_cyclist(args: argparse.Namespace) -> dict[str, str]:
     """The real cyclist (reference_data/wilkinson-seated-sprint, OpenSim route) beside the cohort,
-    unless --raw already holds a cyclist of that id."""
+    unless --raw already holds a cyclist of that id; returns its failed trials (name: why)."""
     import json
     folder = args.real_cyclist
     if folder is None:
-        return
+        return {}
     subject = next(Path(folder).glob("*_subject.json"), None)
     if subject is None:
         print(f"  {folder}: no *_subject.json; the real cyclist is left out")
-        return
+        return {}
     sid = json.loads(subject.read_text())["id"]
     if (args.raw / sid).is_dir():
-        return
+        return {}
     from pipelines.process_opensim import process_cyclist_folder
     r = process_cyclist_folder(folder, args.processed)
     print(f"  the real cyclist {sid} ({folder}): {len(r.processed)} trials processed"
           + (f", {len(r.failed)} failed (above)" if r.failed else ""))
     if r.failed:
         args.problems.append(f"the real cyclist {sid}: {len(r.failed)} trials failed (listed above)")
+    return dict(r.failed)
 
 
 def _figures(args: argparse.Namespace) -> None:
-    for name in ("fig1", "fig3"):  # from the model and the processed data; the rest from the batch
+    """Figure 1 (the model's curves) and Figure 3 (the processed trials), each reused when its
+    stamp matches; the rest come from the batch."""
+    inputs = {"fig1": [], "fig3": [args.processed]}
+    fresh = 0
+    for name in ("fig1", "fig3"):
+        stage = Stage(name, stamp_path(args.out / "figures", name), inputs=inputs[name], code=FIGURES_CODE,
+                      options={"figures": str(args.out / "figures"), "processed": str(args.processed)})
+        if stage.up_to_date() is not None:
+            print(f"  {name} up to date")
+            fresh += 1
+            continue
+        stage.begin()
         try:
-            for path in figures.FIGURES[name](args.out / "figures", args.processed):
-                print(f"  wrote {path}")
+            from pipelines import figures
+            paths = figures.FIGURES[name](args.out / "figures", args.processed)
         except Exception as exc:  # noqa: BLE001 - a figure that cannot be drawn is reported
             args.problems.append(f"figure {name}: {type(exc).__name__}: {exc}")
             print(f"  figure {name} failed: {type(exc).__name__}: {exc}")
+            continue
+        for path in paths:
+            print(f"  wrote {path}")
+        stage.done(paths)
+    if fresh == len(inputs):
+        args.reused.add("figures")
 
 
 def _study(args: argparse.Namespace) -> None:
-    from pipelines.study import run_study
-    args.study = run_study(args.processed, args.out, args.cache, args.jobs, args.only)
-    sims = args.study["sims"]
-    print(f"  {len(sims)} simulations: {args.study['batch']['solved']} solved, "
-          f"{args.study['batch']['cached']} from the cache, {(sims.status != 'optimal').sum()} failed")
+    """The batch (cached per simulation), then statistics and figures 2 and 4-7, reused when
+    simulations.csv, the results' time series, the processed trials and their code are unchanged."""
+    from pipelines.study import run_simulations
+    sims, rows, batch = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only)
+    by_id = {r["sim_id"]: r for r in rows}
+    print(f"  {len(sims)} simulations: {batch['solved']} solved, "
+          f"{batch['cached']} from the cache, {(sims.status != 'optimal').sum()} failed")
     for r in sims[sims.status == "error"].itertuples():  # tracebacks: paper/REPORT.md
         print(f"  error in {r.sim_id}: {r.message}")
-    for name, why in args.study["failed_figures"].items():
-        print(f"  figure {name} failed: {why}")
-        args.problems.append(f"figure {name}: {why}")
     if (sims.status != "optimal").any():
         args.problems.append(f"simulations: {(sims.status != 'optimal').sum()} failed")
+    tables, figures, failed_figures = _study_results(args, sims, rows, by_id)
+    args.study = {"sims": sims, **tables, "batch": batch, "figures": figures,
+                  "failed_figures": failed_figures}
+    for name, why in failed_figures.items():
+        print(f"  figure {name} failed: {why}")
+        args.problems.append(f"figure {name}: {why}")
+
+
+def _study_results(args: argparse.Namespace, sims, rows: list[dict], by_id: dict) -> tuple[dict, list, dict]:
+    """Statistics and result figures, or what the last run made of the same results (Table 1 and
+    its statistics kept exactly, pickled beside the stamp)."""
+    import pickle
+    series = [Path(r["series_file"]) for r in rows if r.get("series_file")]
+    stage = Stage("results", stamp_path(args.out, "results"),
+                  inputs=[args.out / "results" / "simulations.csv", args.processed, *series],
+                  code=RESULTS_CODE, options={"out": str(args.out), "processed": str(args.processed)})
+    tables_file = args.out / ".stamp-results-tables.pickle"
+    record = stage.up_to_date()
+    if record is not None:
+        print("  statistics and result figures up to date")
+        args.reused.add("results")
+        return pickle.loads(tables_file.read_bytes()), [Path(p) for p in record["figures"]], {}
+    stage.begin()
+    from pipelines.atomic import write_atomic
+    from pipelines.study import study_figures, study_statistics
+    tables = study_statistics(sims, args.out)
+    figures, failed = study_figures(sims, by_id, args.processed, args.out)
+    if not failed:  # a figure that failed is tried again next time
+        write_atomic(tables_file, lambda p: p.write_bytes(pickle.dumps(tables)))
+        stage.done([args.out / "tables", tables_file, *figures], {"figures": [str(p) for p in figures]})
+    return tables, figures, failed
 
 
 def _benchmark(args: argparse.Namespace) -> None:
     """bench/simulation.py in a process of its own: this one may hold OpenSim (the OpenSim route),
     whose libcasadi keeps casadi and so the compiled route out (model.solver.compiled_route_error)."""
+    import importlib.util
     import subprocess
     from model.solver import without_foreign_casadi
     if (args.processed / "C01" / "C01_100rpm_13Nm.csv").is_file():
         bench = Path(__file__).resolve().parents[1] / "bench" / "simulation.py"
-        subprocess.run([sys.executable, str(bench), "--processed", str(args.processed), "--out",
-                        str(args.out / "results" / "bench_simulation.csv"), "--if-stale"],
+        argv = ["--processed", str(args.processed), "--out", str(args.out / "results" / "bench_simulation.csv")]
+        spec = importlib.util.spec_from_file_location("bench_simulation", bench)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)  # its top level imports nothing heavy
+        if module.current(argv):  # asked here: a process costs more than the answer
+            args.reused.add("benchmark")
+            print(f"  {argv[-1]} is current (same code and trials): not measured again")
+            return
+        subprocess.run([sys.executable, str(bench), *argv, "--if-stale"],
                        check=True, env=without_foreign_casadi())
 
 
@@ -125,7 +245,13 @@ def _check_setup() -> int:
     the OpenSim route (processing), and OpenSim and casadi cannot share one process."""
     import subprocess
     from model.solver import default_route, without_foreign_casadi
-    if default_route() == "compiled":
+    from pipelines.check_setup import checked_routes, main as check_setup
+    routes = {"reference"} | ({"compiled"} if default_route() == "compiled" else set())
+    if checked_routes(routes) == routes:  # milliseconds: nothing the checks depend on changed
+        print(f"solver chain OK ({', '.join(sorted(routes))} route: as last checked, nothing it "
+              "depends on has changed)")
+        return 0
+    if "compiled" in routes:
         rc = subprocess.run([sys.executable, "-m", "pipelines.check_setup", "--route", "compiled"],
                             env=without_foreign_casadi()).returncode
         if rc:
@@ -133,7 +259,7 @@ def _check_setup() -> int:
     return check_setup(["--route", "reference"])
 
 
-STAGES: list[Stage] = [("virtual lab", _virtual_lab), ("processing", _process),
+STAGES: list[StageFn] = [("virtual lab", _virtual_lab), ("processing", _process),
                        ("figures", _figures), ("simulations", _study), ("benchmark", _benchmark)]
 
 
@@ -173,7 +299,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.real_cyclist = None if str(args.real_cyclist).lower() == "none" else args.real_cyclist
     if _check_setup() != 0:
         return 1
-    args.problems, args.study = [], None
+    args.problems, args.study, args.reused = [], None, set()
     timings: list[tuple[str, float]] = []
     try:
         for name, run in STAGES:
@@ -201,7 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     print("\ntime per stage:")
     for name, seconds in timings:
-        print(f"  {name:<14s} {seconds:8.2f} s")
+        print(f"  {name:<14s} {seconds:8.2f} s" + ("  (up to date)" if name in args.reused else ""))
     print(f"  {'total':<14s} {sum(s for _, s in timings):8.2f} s")
     for p in args.problems:
         print(f"PROBLEM {p}", file=sys.stderr)

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats as sps
 
 from pipelines.conditions import CONDITIONS
 
@@ -119,6 +118,7 @@ def anova_and_posthoc(ratios: pd.DataFrame, dv: str = "ratio") -> pd.DataFrame:
     """Two-way repeated-measures ANOVA (cost x condition, statsmodels AnovaRM), then paired
     t-tests (scipy): cost within each condition, and each pair of conditions within each cost;
     Holm-adjusted p-values alongside the raw ones."""
+    from scipy import stats as sps  # here, not at the top: a cached rerun needs neither
     from statsmodels.stats.anova import AnovaRM
     from statsmodels.stats.multitest import multipletests
 

@@ -15,8 +15,7 @@ import pandas as pd
 
 from pipelines.atomic import write_atomic, write_text_atomic
 from pipelines.batch import Job, run_batch, study_jobs
-from pipelines.results_figures import RESULT_FIGURES
-from pipelines.statistics import anova_and_posthoc, markdown_table, ratio_table, simulations_table, table1
+from pipelines.statistics import simulations_table
 
 
 def _fields(j: Job) -> dict[str, str]:
@@ -46,22 +45,36 @@ def select(jobs: list[Job], only: list[str] | None) -> list[Job]:
     return [j for j in jobs if all(_fields(j)[k] in v for k, v in wanted.items())]
 
 
-def run_study(processed: Path, out: Path, cache: Path, workers: int | None = None,
-              only: list[str] | None = None, sensitivity: bool = True, progress: bool = True) -> dict:
-    t0 = time.perf_counter()
+def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None = None,
+                    only: list[str] | None = None, sensitivity: bool = True,
+                    progress: bool = True) -> tuple[pd.DataFrame, list[dict], dict]:
+    """The batch (solved or from the cache) and paper/results/simulations.csv, rewritten only
+    when its content changed. Returns (simulations table, result rows, batch stats)."""
     jobs = select(study_jobs(processed, sensitivity), only)
     rows, batch_stats = run_batch(processed, cache, jobs, workers, progress)
-    by_id = {r["sim_id"]: r for r in rows}
     sims = simulations_table(rows, processed)
-    write_atomic(out / "results" / "simulations.csv", lambda p: sims.to_csv(p, index=False, float_format="%.6g"))
-    t_batch = time.perf_counter()
+    csv = out / "results" / "simulations.csv"
+    text = sims.to_csv(index=False, float_format="%.6g")
+    if not csv.is_file() or csv.read_text() != text:
+        write_text_atomic(csv, text)
+    return sims, rows, batch_stats
+
+
+def study_statistics(sims: pd.DataFrame, out: Path) -> dict:
+    """Table 1 and its statistics from the simulations table, written to out/tables."""
+    from pipelines.statistics import anova_and_posthoc, markdown_table, ratio_table, table1
     ratios = ratio_table(sims)
     t1 = table1(ratios) if len(ratios) else pd.DataFrame()
     stats = anova_and_posthoc(ratios) if len(ratios) else pd.DataFrame()
     for name, df in (("table1", t1), ("table1_stats", stats)):
         write_atomic(out / "tables" / f"{name}.csv", lambda p, df=df: df.to_csv(p, index=False, float_format="%.6g"))
         write_text_atomic(out / "tables" / f"{name}.md", markdown_table(df) if len(df) else "(no data)\n")
-    t_stats = time.perf_counter()
+    return {"ratios": ratios, "table1": t1, "stats": stats}
+
+
+def study_figures(sims: pd.DataFrame, by_id: dict, processed: Path, out: Path) -> tuple[list[Path], dict]:
+    """Figures 2 and 4-7 and the real cyclist's; returns (paths written, {figure: why it failed})."""
+    from pipelines.results_figures import RESULT_FIGURES
     figures, failed_figures = [], {}
     # the study's figures show its conditions; a batch without them (an OpenSim-route-only --raw)
     # has its trials in simulations.csv and the report's "A real cyclist" section instead
@@ -82,9 +95,20 @@ def run_study(processed: Path, out: Path, cache: Path, workers: int | None = Non
         figures += real_cyclist_figure(sims, by_id, processed, out / "figures")
     except Exception as exc:
         failed_figures["real_cyclist"] = f"{type(exc).__name__}: {exc}"
+    return figures, failed_figures
+
+
+def run_study(processed: Path, out: Path, cache: Path, workers: int | None = None,
+              only: list[str] | None = None, sensitivity: bool = True, progress: bool = True) -> dict:
+    t0 = time.perf_counter()
+    sims, rows, batch_stats = run_simulations(processed, out, cache, workers, only, sensitivity, progress)
+    by_id = {r["sim_id"]: r for r in rows}
+    t_batch = time.perf_counter()
+    tables = study_statistics(sims, out)
+    t_stats = time.perf_counter()
+    figures, failed_figures = study_figures(sims, by_id, processed, out)
     t_fig = time.perf_counter()
-    return {"sims": sims, "ratios": ratios, "table1": t1, "stats": stats, "batch": batch_stats,
-            "figures": figures, "failed_figures": failed_figures,
+    return {"sims": sims, **tables, "batch": batch_stats, "figures": figures, "failed_figures": failed_figures,
             "seconds": {"batch": t_batch - t0, "statistics": t_stats - t_batch, "figures": t_fig - t_stats}}
 
 
