@@ -67,11 +67,11 @@ def file_digests(paths: Iterable[Path]) -> dict[str, str]:
     return {str(f): sha256_file(f) for f in expand(paths)}
 
 
-def _module_file(name: str) -> Path | None:
+def _module_file(name: str, root: Path) -> Path | None:
     parts = name.split(".")
     if parts[0] not in PROJECT_PACKAGES:
         return None
-    base = PROJECT_ROOT.joinpath(*parts)
+    base = root.joinpath(*parts)
     for f in (base / "__init__.py", base.with_suffix(".py")):
         if f.is_file():
             return f
@@ -102,21 +102,21 @@ def _imported_names(path: Path, module: str) -> set[str]:
     return with_parents
 
 
-def code_files(modules: Sequence[str]) -> list[Path]:
-    """The project's source files that `modules` import, directly or not, and the data files
-    beside each (DATA_SUFFIXES, in its folder and its data/ subfolder), sorted."""
-    return list(_code_files(tuple(modules)))
+def code_files(modules: Sequence[str], root: Path = PROJECT_ROOT) -> list[Path]:
+    """The project's source files (PROJECT_PACKAGES under `root`) that `modules` import,
+    directly or not, and the data files beside each (DATA_SUFFIXES, in its folder and its data/
+    subfolder), sorted."""
+    return list(_code_files(tuple(modules), Path(root)))
 
 
-@lru_cache(maxsize=None)
-def _code_files(modules: tuple[str, ...]) -> tuple[Path, ...]:
+def _code_files(modules: tuple[str, ...], root: Path) -> tuple[Path, ...]:
     seen: dict[str, Path] = {}
     todo = list(modules)
     while todo:
         name = todo.pop()
         if name in seen:
             continue
-        f = _module_file(name)
+        f = _module_file(name, root)
         if f is None:
             continue
         seen[name] = f
@@ -141,9 +141,9 @@ def library_versions() -> dict[str, str]:
     return out
 
 
-def _rel(path: Path) -> str:
+def _rel(path: Path, root: Path) -> str:
     try:
-        return Path(path).resolve().relative_to(PROJECT_ROOT).as_posix()
+        return Path(path).resolve().relative_to(root).as_posix()
     except ValueError:
         return str(Path(path).resolve())
 
@@ -158,6 +158,7 @@ class Stage:
     inputs: Sequence[Path] = ()
     code: Sequence[str] = ()
     options: dict[str, Any] = field(default_factory=dict)
+    root: Path = PROJECT_ROOT  # where the code's packages are (tests use another)
 
     def key(self) -> str:
         """SHA-256 of the stage's name, options, library versions and input files' bytes."""
@@ -178,7 +179,7 @@ class Stage:
         s = self._read()
         if not s or s.get("key") != self.key():
             return None
-        for digests, resolve in ((s.get("code", {}), PROJECT_ROOT.joinpath), (s.get("outputs", {}), Path)):
+        for digests, resolve in ((s.get("code", {}), Path(self.root).joinpath), (s.get("outputs", {}), Path)):
             for path, digest in digests.items():
                 f = resolve(path)
                 if not f.is_file() or sha256_file(f) != digest:
@@ -193,7 +194,7 @@ class Stage:
         """Stamp the stage once its outputs (files, or folders of files) are whole; `record`
         (JSON-able: problems found, failed trials) is returned by `up_to_date` on reuse."""
         stamp = {"key": self.key(), "stage": self.name,
-                 "code": {_rel(f): sha256_file(f) for f in code_files(self.code)},
+                 "code": {_rel(f, self.root): sha256_file(f) for f in code_files(self.code, self.root)},
                  "outputs": file_digests(outputs), "record": record or {}}
         return write_text_atomic(self.stamp, json.dumps(stamp, indent=1, sort_keys=True) + "\n")
 

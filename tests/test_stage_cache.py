@@ -1,0 +1,229 @@
+"""Per-stage up-to-date checks (pipelines/stage_cache.py): a stage is reused only when its input
+files' bytes, its code (the modules it imports, directly or not) and its options are those of
+the run that stamped it, and its outputs are as that run wrote them; a stage that crashed is not
+up to date; a reused processing stage reports the trials that failed when it ran."""
+import argparse
+import shutil
+from pathlib import Path
+
+import pytest
+
+from pipelines.stage_cache import PROJECT_ROOT, Stage, code_files
+
+
+@pytest.fixture
+def project(tmp_path):
+    """A tiny project: pipelines.stage_a imports pipelines.helper inside a function (as the
+    stages' lazy imports do), which reads a data file beside it; one input file and one output."""
+    root = tmp_path / "project"
+    (root / "pipelines").mkdir(parents=True)
+    (root / "pipelines" / "__init__.py").write_text("")
+    (root / "pipelines" / "stage_a.py").write_text("def run():\n    from pipelines import helper\n    return helper.f()\n")
+    (root / "pipelines" / "helper.py").write_text("def f():\n    return 1\n")
+    (root / "pipelines" / "table.json").write_text('{"k": 1}\n')
+    (root / "pipelines" / "unrelated.py").write_text("x = 1\n")
+    (tmp_path / "in").mkdir()
+    (tmp_path / "in" / "a.csv").write_text("1,2\n")
+    return root
+
+
+def _stage(tmp_path, root, **options):
+    return Stage("a", tmp_path / "out" / ".stamp-a.json", inputs=[tmp_path / "in"],
+                 code=["pipelines.stage_a"], options=options or {"x": 1}, root=root)
+
+
+def _run(stage, tmp_path, record=None):
+    """The stage as a stage runs: remove its stamp, write its output, stamp it."""
+    stage.begin()
+    out = tmp_path / "out" / "result.txt"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text("result\n")
+    stage.done([out], record or {"problems": []})
+    return out
+
+
+def test_nothing_changed_is_up_to_date(tmp_path, project):
+    _run(_stage(tmp_path, project), tmp_path, {"problems": ["p"]})
+    assert _stage(tmp_path, project).up_to_date() == {"problems": ["p"]}
+
+
+def test_an_input_file_changed_reruns(tmp_path, project):
+    _run(_stage(tmp_path, project), tmp_path)
+    (tmp_path / "in" / "a.csv").write_text("1,3\n")
+    assert _stage(tmp_path, project).up_to_date() is None
+
+
+def test_an_input_file_added_reruns(tmp_path, project):
+    _run(_stage(tmp_path, project), tmp_path)
+    (tmp_path / "in" / "b.csv").write_text("1\n")
+    assert _stage(tmp_path, project).up_to_date() is None
+
+
+def test_hidden_files_are_not_inputs(tmp_path, project):
+    _run(_stage(tmp_path, project), tmp_path)
+    (tmp_path / "in" / ".stamp-other.json").write_text("{}")
+    assert _stage(tmp_path, project).up_to_date() is not None
+
+
+@pytest.mark.parametrize("edit", ["pipelines/stage_a.py", "pipelines/helper.py", "pipelines/table.json"])
+def test_its_code_changed_reruns(tmp_path, project, edit):
+    """The stage's own module, one it imports inside a function, a data file beside them."""
+    _run(_stage(tmp_path, project), tmp_path)
+    f = project / edit
+    f.write_text(f.read_text() + "\n# edited\n")
+    assert _stage(tmp_path, project).up_to_date() is None
+
+
+def test_code_it_does_not_import_changes_nothing(tmp_path, project):
+    _run(_stage(tmp_path, project), tmp_path)
+    (project / "pipelines" / "unrelated.py").write_text("x = 2\n")
+    assert _stage(tmp_path, project).up_to_date() is not None
+
+
+def test_its_options_changed_reruns(tmp_path, project):
+    _run(_stage(tmp_path, project, allow=[]), tmp_path)
+    assert _stage(tmp_path, project, allow=[]).up_to_date() is not None
+    assert _stage(tmp_path, project, allow=["cadence"]).up_to_date() is None
+
+
+def test_a_crash_before_the_stamp_is_not_up_to_date(tmp_path, project):
+    _run(_stage(tmp_path, project), tmp_path)
+    stage = _stage(tmp_path, project)
+    stage.begin()                                             # the stage starts again ...
+    (tmp_path / "out" / "result.txt").write_text("half")      # ... and dies half-way
+    assert _stage(tmp_path, project).up_to_date() is None
+
+
+def test_a_stamp_written_before_its_outputs_are_whole_is_not_taken(tmp_path, project):
+    stage = _stage(tmp_path, project)
+    out = tmp_path / "out" / "result.txt"
+    out.parent.mkdir()
+    out.write_text("res")
+    stage.done([out])            # stamped too early ...
+    out.write_text("result\n")   # ... the output was still being written
+    assert _stage(tmp_path, project).up_to_date() is None
+
+
+def test_a_removed_output_reruns(tmp_path, project):
+    out = _run(_stage(tmp_path, project), tmp_path)
+    out.unlink()
+    assert _stage(tmp_path, project).up_to_date() is None
+
+
+def test_the_stages_code_includes_what_a_user_edits():
+    """Processing settings, figure functions and the statistics are part of the stamps' code."""
+    from pipelines.reproduce import FIGURES_CODE, PROCESSING_CODE, RESULTS_CODE, VIRTUAL_LAB_CODE
+    rel = lambda mods: {p.relative_to(PROJECT_ROOT).as_posix() for p in code_files(mods)}  # noqa: E731
+    assert {"pipelines/processing/settings.py", "pipelines/processing/calibration.py",
+            "pipelines/markersets/virtual_lab.toml", "pipelines/process_opensim.py"} <= rel(PROCESSING_CODE)
+    assert "pipelines/figures.py" in rel(FIGURES_CODE)
+    assert {"pipelines/results_figures.py", "pipelines/statistics.py", "pipelines/real_cyclist.py"} <= rel(RESULTS_CODE)
+    assert {"pipelines/virtual_lab/session.py", "pipelines/virtual_lab/figure.py",
+            "pipelines/virtual_lab/data/measured_kinematics.json"} <= rel(VIRTUAL_LAB_CODE)
+
+
+from pipelines.reproduce import _processing_stage  # noqa: E402
+
+
+def _args(root: Path, raw: Path) -> argparse.Namespace:
+    return argparse.Namespace(raw=raw, truth=root / "truth", processed=root / "processed2",
+                              out=root / "paper", allow=[], rotate_lab=False, real_cyclist=None,
+                              problems=[], reused=set())
+
+
+def test_a_reused_processing_stage_reports_its_failed_trials(virtual_lab, tmp_path, capsys):
+    """Processing with one damaged recording: the rerun reuses the stage, writes nothing, and
+    reports the same problem and the failed trial with its reason."""
+    from pipelines.reproduce import _process
+    root, _ = virtual_lab
+    raw = tmp_path / "raw"
+    shutil.copytree(root / "raw", raw)
+    damaged = raw / "C02" / "C02_80rpm_14Nm.c3d"
+    damaged.write_bytes(damaged.read_bytes()[:2000])
+    args = _args(tmp_path, raw)
+    args.truth = root / "truth"
+    _process(args)
+    first = capsys.readouterr()
+    assert "C02_80rpm_14Nm" in first.err and args.problems and "processing" not in args.reused
+    files = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in args.processed.rglob("*") if p.is_file()}
+
+    again = _args(tmp_path, raw)
+    again.truth = root / "truth"
+    _process(again)
+    out = capsys.readouterr().out
+    assert "processing" in again.reused and "up to date" in out
+    assert again.problems == args.problems
+    assert "FAILED C02_80rpm_14Nm:" in out
+    assert {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in args.processed.rglob("*") if p.is_file()} == files
+
+    (raw / "C03" / "C03_subject.json").write_text((raw / "C03" / "C03_subject.json").read_text() + "\n")
+    assert _processing_stage(again).up_to_date() is None  # a subject file edited: processed again
+
+
+def test_processing_options_are_part_of_its_stamp(tmp_path):
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    (raw / "x.txt").write_text("x")
+    args = _args(tmp_path, raw)
+    _processing_stage(args).done([])
+    assert _processing_stage(args).up_to_date() is not None
+    for option, value in (("allow", ["cadence"]), ("rotate_lab", True), ("processed", tmp_path / "elsewhere")):
+        assert _processing_stage(argparse.Namespace(**{**vars(args), option: value})).up_to_date() is None, option
+
+
+# --- the solver-chain check, stamped ---------------------------------------------------------------
+
+@pytest.fixture
+def setup_stamp(tmp_path, monkeypatch):
+    import pipelines.check_setup as cs
+    monkeypatch.setattr(cs, "SETUP_STAMP", tmp_path / "setup_check.json")
+    return cs
+
+
+def test_a_passed_setup_check_is_trusted_in_milliseconds(setup_stamp, capsys):
+    import time
+    cs = setup_stamp
+    assert cs.main(["--route", "reference"]) == 0 and cs.SETUP_STAMP.is_file()
+    t0 = time.perf_counter()
+    assert cs.checked_routes({"reference", "compiled"}) == {"reference"}  # compiled: never checked here
+    assert time.perf_counter() - t0 < 0.1
+    capsys.readouterr()
+    assert cs.main(["--route", "reference", "--if-stale"]) == 0
+    assert "as last checked" in capsys.readouterr().out
+
+
+def test_a_piece_missing_after_a_passed_check_is_named(setup_stamp, tmp_path, monkeypatch, capsys):
+    cs = setup_stamp
+    assert cs.main(["--route", "reference"]) == 0
+    monkeypatch.setenv("PYOMO_CONFIG_DIR", str(tmp_path / "no_pynumero"))  # PyNumero's library gone
+    assert cs.checked_routes({"reference"}) == set()
+    assert cs.main(["--route", "reference", "--if-stale"]) == 1
+    err = capsys.readouterr().err
+    assert "libpynumero_ASL.so" in err and "make setup" in err
+
+
+def test_a_package_changed_changes_the_fingerprint(tmp_path, monkeypatch):
+    """A file of a package's folder removed (a broken reinstall) is seen without importing it."""
+    from pipelines.check_setup import _package
+    pkg = tmp_path / "fakepkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "libplugin.so").write_bytes(b"\0")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    before = _package("fakepkg", "fakepkg")
+    (pkg / "libplugin.so").unlink()
+    assert _package("fakepkg", "fakepkg") != before
+    assert "fakepkg" not in __import__("sys").modules
+
+
+def test_reproduce_trusts_the_stamp_without_a_child_process(setup_stamp, monkeypatch):
+    import subprocess
+
+    import pipelines.reproduce as reproduce
+    cs = setup_stamp
+    cs.record_passed({"compiled", "reference"})
+
+    def no_child(*a, **k):
+        raise AssertionError("the setup check started a process although nothing changed")
+    monkeypatch.setattr(subprocess, "run", no_child)
+    assert reproduce._check_setup() == 0
