@@ -13,11 +13,13 @@ every figure was drawn (130 after Ctrl-C).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 from typing import Callable, Sequence
 
+from pipelines.side_jobs import SideJobError, SideJobs
 from pipelines.stage_cache import Stage, stamp_path
 
 StageFn = tuple[str, Callable[[argparse.Namespace], None]]
@@ -26,6 +28,29 @@ PROCESSING_CODE = ("pipelines.process", "pipelines.process_opensim", "pipelines.
 VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.__main__", "pipelines.virtual_lab.figure")
 FIGURES_CODE = ("pipelines.figures",)
 RESULTS_CODE = ("pipelines.study",)
+#: the result figures drawn beside (pipelines.side_jobs) while this process draws the others:
+#: about half the drawing time (measured with cProfile: fig5 and fig4 against fig2, fig6, fig7,
+#: the real cyclist's, and the statistics)
+BESIDE_FIGURES = ("fig5", "fig4")
+
+
+def _side(args: argparse.Namespace) -> SideJobs:
+    """The process beside the main line (pipelines.side_jobs); inline if main() made none."""
+    if getattr(args, "side", None) is None:
+        args.side = SideJobs(enabled=False)
+    return args.side
+
+
+def _lab_figures(raw: Path, truth: Path, out_dir: Path) -> list[Path]:
+    """The virtual lab's two figures (a side job)."""
+    from pipelines.virtual_lab.figure import lab_vs_real_figure, virtual_lab_figure
+    return virtual_lab_figure(raw, truth, out_dir) + lab_vs_real_figure(truth, out_dir)
+
+
+def _figure(name: str, out_dir: Path, processed: Path) -> list[Path]:
+    """Figure 1 or 3 (a side job)."""
+    from pipelines import figures
+    return figures.FIGURES[name](out_dir, processed)
 
 
 def _reused(args: argparse.Namespace, stage: str, record: dict) -> None:
@@ -48,13 +73,16 @@ def _virtual_lab_stage(args: argparse.Namespace) -> Stage:
 def _virtual_lab(args: argparse.Namespace) -> None:
     """Record the cohort if data/raw needs it, and draw the lab's figures; reused when the
     recordings, the truth, the lab's code and the seed are those of the last run."""
+    fig1 = _figure_stage(args, "fig1")
+    if fig1.up_to_date() is None:  # Figure 1 needs nothing recorded: drawn beside from the start
+        fig1.begin()
+        args.pending["fig1"] = _side(args).submit(_figure, "fig1", args.out / "figures", args.processed)
     stage = _virtual_lab_stage(args)
     record = stage.up_to_date()
     if record is not None:
         return _reused(args, "virtual lab", record)
     stage.begin()
     from pipelines.virtual_lab.__main__ import record_cohort, stale_lab_recordings
-    from pipelines.virtual_lab.figure import lab_vs_real_figure, virtual_lab_figure
     stale = stale_lab_recordings(args.raw, args.seed)
     if stale:
         print(f"  {args.raw}: the virtual lab's recordings were {stale}: recording them again")
@@ -63,15 +91,28 @@ def _virtual_lab(args: argparse.Namespace) -> None:
         print(f"  {args.raw} already holds recordings: not recording new ones")
     else:
         record_cohort(args.raw, args.truth, seed=args.seed)
-    outputs = []
-    if any(args.truth.glob("*/*_truth.json")):
-        for path in virtual_lab_figure(args.raw, args.truth, args.out / "figures"):
-            print(f"  wrote {path}")
-            outputs.append(path)
-        for path in lab_vs_real_figure(args.truth, args.out / "figures"):
-            print(f"  wrote {path}")
-            outputs.append(path)
-    stage.done(outputs)
+    if any(args.truth.glob("*/*_truth.json")):  # drawn beside the processing; see _collect
+        args.pending["virtual lab"] = _side(args).submit(_lab_figures, args.raw, args.truth, args.out / "figures")
+    else:
+        stage.done([])
+
+
+def _collect(args: argparse.Namespace, name: str) -> None:
+    """Wait for a side job of name "virtual lab", "fig1" or "fig3": print what it printed and
+    wrote, and stamp its stage; a job that raised is reported as it was before it ran beside."""
+    future = args.pending.pop(name, None)
+    if future is None:
+        return
+    try:
+        paths = args.side.result(future)
+    except SideJobError as exc:
+        problem = f"stage {name}: {exc}" if name == "virtual lab" else f"figure {name}: {exc}"
+        args.problems.append(problem)
+        print(f"  {problem.replace(':', ' failed:', 1)}", file=sys.stderr if name == "virtual lab" else sys.stdout)
+        return
+    for path in paths:
+        print(f"  wrote {path}")
+    (_virtual_lab_stage(args) if name == "virtual lab" else _figure_stage(args, name)).done(paths)
 
 
 def _processing_stage(args: argparse.Namespace) -> Stage:
@@ -105,7 +146,8 @@ def _process(args: argparse.Namespace) -> None:
 
 
 def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Path) -> dict[str, str]:
-    """Processing proper; returns the trials that failed (name: why), the real cyclist's too."""
+    """Processing proper: the cohort here, the real cyclist beside it; then the velocity table of
+    every processed trial. Returns the trials that failed (name: why), the real cyclist's too."""
     import json
     from pipelines.process import main as process
     argv = ["--raw", str(args.raw), "--out", str(args.processed), "--validation", str(validation)]
@@ -113,65 +155,90 @@ def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Pa
         argv += ["--truth", str(args.truth)]
     argv += [x for check in args.allow for x in ("--allow", check)]
     argv += ["--rotate-lab"] if args.rotate_lab else []
-    if process(argv) != 0:
-        args.problems.append("processing: some trials failed (listed above)")
-        print("  some trials failed (listed above); the rest goes on")
+    real = _start_real_cyclist(args)
+    try:
+        if process(argv) != 0:
+            args.problems.append("processing: some trials failed (listed above)")
+            print("  some trials failed (listed above); the rest goes on")
+    finally:  # the real cyclist's folder is whole before anything reads data/processed
+        real_failed = _finish_real_cyclist(args, real)
     if any(args.processed.glob("*/*.csv")):
         from pipelines.velocity_at_peak_force import write_velocity_table
         write_velocity_table(args.processed, velocity)
         print(f"  wrote {velocity}")
     report = args.processed / "processing_report.json"
     failed = json.loads(report.read_text())["failed"] if report.is_file() else {}
-    return failed | _real_cyclist(args)
+    return failed | real_failed
 
 
-def _real_cyclist(args: argparse.Namespace) -> dict[str, str]:
+def _real_cyclist_job(folder: Path, processed: Path) -> tuple[int, dict[str, str]]:
+    """The OpenSim route for one cyclist folder (a side job): (trials processed, failed)."""
+    from pipelines.process_opensim import process_cyclist_folder
+    r = process_cyclist_folder(folder, processed)
+    return len(r.processed), dict(r.failed)
+
+
+def _start_real_cyclist(args: argparse.Namespace):
     """The real cyclist (reference_data/wilkinson-seated-sprint, OpenSim route) beside the cohort,
-    unless --raw already holds a cyclist of that id; returns its failed trials (name: why)."""
+    unless --raw already holds a cyclist of that id: (id, folder, side job) or None."""
     import json
     folder = args.real_cyclist
     if folder is None:
-        return {}
+        return None
     subject = next(Path(folder).glob("*_subject.json"), None)
     if subject is None:
         print(f"  {folder}: no *_subject.json; the real cyclist is left out")
-        return {}
+        return None
     sid = json.loads(subject.read_text())["id"]
     if (args.raw / sid).is_dir():
+        return None
+    return sid, folder, _side(args).submit(_real_cyclist_job, Path(folder), args.processed)
+
+
+def _finish_real_cyclist(args: argparse.Namespace, started) -> dict[str, str]:
+    """Wait for the real cyclist; its failed trials (name: why)."""
+    if started is None:
         return {}
-    from pipelines.process_opensim import process_cyclist_folder
-    r = process_cyclist_folder(folder, args.processed)
-    print(f"  the real cyclist {sid} ({folder}): {len(r.processed)} trials processed"
-          + (f", {len(r.failed)} failed (above)" if r.failed else ""))
-    if r.failed:
-        args.problems.append(f"the real cyclist {sid}: {len(r.failed)} trials failed (listed above)")
-    return dict(r.failed)
+    sid, folder, job = started
+    try:
+        n, failed = args.side.result(job)
+    except SideJobError as exc:  # as process_subject reports a cyclist's unexpected fault
+        n, failed = 0, {f"{sid} (all trials)": f"{folder}: unexpected {exc}"}
+        print(f"FAILED {sid} (all trials): {failed[f'{sid} (all trials)']}", file=sys.stderr)
+    print(f"  the real cyclist {sid} ({folder}): {n} trials processed"
+          + (f", {len(failed)} failed (above)" if failed else ""))
+    if failed:
+        args.problems.append(f"the real cyclist {sid}: {len(failed)} trials failed (listed above)")
+    return failed
+
+
+def _figure_stage(args: argparse.Namespace, name: str) -> Stage:
+    inputs = {"fig1": [], "fig3": [args.processed]}[name]
+    return Stage(name, stamp_path(args.out / "figures", name), inputs=inputs, code=FIGURES_CODE,
+                 options={"figures": str(args.out / "figures"), "processed": str(args.processed)})
 
 
 def _figures(args: argparse.Namespace) -> None:
-    """Figure 1 (the model's curves) and Figure 3 (the processed trials), each reused when its
-    stamp matches; the rest come from the batch."""
-    inputs = {"fig1": [], "fig3": [args.processed]}
+    """Figure 1 (the model's curves; started beside by the virtual-lab stage) and Figure 3 (the
+    processed trials; drawn beside the batch, collected after it), each reused when its stamp
+    matches; the virtual lab's figures are collected here. The rest come from the batch."""
+    _collect(args, "virtual lab")
     fresh = 0
     for name in ("fig1", "fig3"):
-        stage = Stage(name, stamp_path(args.out / "figures", name), inputs=inputs[name], code=FIGURES_CODE,
-                      options={"figures": str(args.out / "figures"), "processed": str(args.processed)})
-        if stage.up_to_date() is not None:
+        stage = _figure_stage(args, name)
+        if name not in args.pending and stage.up_to_date() is not None:
             print(f"  {name} up to date")
             fresh += 1
-            continue
-        stage.begin()
-        try:
-            from pipelines import figures
-            paths = figures.FIGURES[name](args.out / "figures", args.processed)
-        except Exception as exc:  # noqa: BLE001 - a figure that cannot be drawn is reported
-            args.problems.append(f"figure {name}: {type(exc).__name__}: {exc}")
-            print(f"  figure {name} failed: {type(exc).__name__}: {exc}")
-            continue
-        for path in paths:
-            print(f"  wrote {path}")
-        stage.done(paths)
-    if fresh == len(inputs):
+        elif name == "fig1":
+            if "fig1" not in args.pending:
+                stage.begin()
+                args.pending["fig1"] = _side(args).submit(_figure, "fig1", args.out / "figures", args.processed)
+            _collect(args, "fig1")
+        else:
+            stage.begin()
+            args.pending["fig3"] = _side(args).submit(_figure, "fig3", args.out / "figures", args.processed)
+            print("  fig3: drawn beside the batch")
+    if fresh == 2:
         args.reused.add("figures")
 
 
@@ -179,7 +246,10 @@ def _study(args: argparse.Namespace) -> None:
     """The batch (cached per simulation), then statistics and figures 2 and 4-7, reused when
     simulations.csv, the results' time series, the processed trials and their code are unchanged."""
     from pipelines.study import run_simulations
-    sims, rows, batch = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only)
+    try:
+        sims, rows, batch = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only)
+    finally:
+        _collect(args, "fig3")  # drawn beside the batch
     by_id = {r["sim_id"]: r for r in rows}
     print(f"  {len(sims)} simulations: {batch['solved']} solved, "
           f"{batch['cached']} from the cache, {(sims.status != 'optimal').sum()} failed")
@@ -211,9 +281,17 @@ def _study_results(args: argparse.Namespace, sims, rows: list[dict], by_id: dict
         return pickle.loads(tables_file.read_bytes()), [Path(p) for p in record["figures"]], {}
     stage.begin()
     from pipelines.atomic import write_atomic
-    from pipelines.study import study_figures, study_statistics
+    from pipelines.study import STUDY_FIGURES, study_figures, study_statistics
+    beside = _side(args).submit(study_figures, sims, by_id, args.processed, args.out, BESIDE_FIGURES)
     tables = study_statistics(sims, args.out)
-    figures, failed = study_figures(sims, by_id, args.processed, args.out)
+    here = tuple(n for n in STUDY_FIGURES if n not in BESIDE_FIGURES)
+    figures, failed = study_figures(sims, by_id, args.processed, args.out, here)
+    try:
+        more, more_failed = args.side.result(beside)
+    except SideJobError as exc:  # the side process itself failed: every figure it had is missing
+        more, more_failed = [], {n: str(exc) for n in BESIDE_FIGURES}
+    figures += more
+    failed = {n: (failed | more_failed)[n] for n in STUDY_FIGURES if n in failed or n in more_failed}
     if not failed:  # a figure that failed is tried again next time
         write_atomic(tables_file, lambda p: p.write_bytes(pickle.dumps(tables)))
         stage.done([args.out / "tables", tables_file, *figures], {"figures": [str(p) for p in figures]})
@@ -299,8 +377,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.real_cyclist = None if str(args.real_cyclist).lower() == "none" else args.real_cyclist
     if _check_setup() != 0:
         return 1
-    args.problems, args.study, args.reused = [], None, set()
+    args.problems, args.study, args.reused, args.pending = [], None, set(), {}
+    # work independent of the main line runs beside it on another core (not with --jobs 1)
+    args.side = SideJobs(enabled=(args.jobs or os.cpu_count() or 1) > 1)
     timings: list[tuple[str, float]] = []
+    interrupted = False
     try:
         for name, run in STAGES:
             print(f"[{name}]")
@@ -313,6 +394,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.problems.append(f"stage {name}: {type(exc).__name__}: {exc}")
                 print(f"  stage {name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             timings.append((name, time.perf_counter() - t0))
+        for name in list(args.pending):  # side jobs whose stage did not collect them (it failed)
+            _collect(args, name)
         if args.study is not None:
             from pipelines.report import write_report
             try:
@@ -322,9 +405,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             except Exception as exc:  # noqa: BLE001
                 args.problems.append(f"report: {type(exc).__name__}: {exc}")
     except KeyboardInterrupt:
+        interrupted = True
         print("\ninterrupted: stopped the batch; finished simulations stay cached, nothing of "
               "the interrupted ones was kept", file=sys.stderr)
         return 130
+    finally:
+        args.side.close(interrupted)
     print("\ntime per stage:")
     for name, seconds in timings:
         print(f"  {name:<14s} {seconds:8.2f} s" + ("  (up to date)" if name in args.reused else ""))

@@ -1,0 +1,70 @@
+"""Work done beside the reproduction's main line of stages, in one more process.
+
+Drawing a figure and processing the real cyclist are independent of the cohort's processing and
+of each other, and the main line uses one core outside the batch: `SideJobs` runs such work in
+one forked process on the other core while the main line goes on, and gives back each job's
+value and what it printed (printed by the main line when it collects the job, so the output
+stays in stage order). With `enabled=False` (one core, or --jobs 1) a job runs at once, in this
+process, with the same result. A job's exception comes back as `SideJobError` naming it
+(`type: message`, as a stage in this process would report it).
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import multiprocessing as mp
+import sys
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import Any, Callable
+
+
+class SideJobError(RuntimeError):
+    """A side job raised; the message is "ExceptionType: message"."""
+
+
+def _captured(fn: Callable, args: tuple) -> tuple[Any, str, str, str | None]:
+    """Run fn(*args) with its output captured: (value, stdout, stderr, error or None)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            value, error = fn(*args), None
+        except Exception as exc:  # noqa: BLE001 - reported by the main line, like a stage's
+            value, error = None, f"{type(exc).__name__}: {exc}"
+    return value, out.getvalue(), err.getvalue(), error
+
+
+class SideJobs:
+    """One extra process for independent work (module-level functions, picklable arguments)."""
+
+    def __init__(self, enabled: bool = True):
+        self.enabled = enabled
+        self._pool: ProcessPoolExecutor | None = None
+
+    def submit(self, fn: Callable, *args: Any) -> Future:
+        if not self.enabled:
+            done: Future = Future()
+            done.set_result(_captured(fn, args))
+            return done
+        if self._pool is None:
+            # fork: the child starts with what this process has imported; it never needs casadi
+            # (figures, the OpenSim route), so OpenSim's libcasadi (see pipelines.batch) is no matter
+            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
+        return self._pool.submit(_captured, fn, args)
+
+    def result(self, future: Future) -> Any:
+        """The job's value, after printing what it printed; raises SideJobError if it raised."""
+        value, out, err, error = future.result()
+        sys.stdout.write(out)
+        sys.stderr.write(err)
+        if error is not None:
+            raise SideJobError(error)
+        return value
+
+    def close(self, interrupted: bool = False) -> None:
+        if self._pool is None:
+            return
+        if interrupted:  # Ctrl-C: the job is abandoned, its process ended
+            for p in list(getattr(self._pool, "_processes", {}).values()):
+                p.terminate()
+        self._pool.shutdown(wait=not interrupted, cancel_futures=True)
+        self._pool = None
