@@ -54,6 +54,15 @@ M = [
  ("ratio-swap-end-to-end", "pipelines/statistics.py", 'd["ratio"] = slow / fast', 'd["ratio"] = fast / slow', ["tests/test_batch.py::test_reduced_reproduction_end_to_end"]),
  ("muscle-torque-sign-torque-tests", "model/ocp.py", "m.tau_mus = pyo.Expression(m.J_, m.t, rule=lambda m, j, t: sum(",
      "m.tau_mus = pyo.Expression(m.J_, m.t, rule=lambda m, j, t: -sum(", [PHYS + "::test_muscle_ankle_torque_equals_inverse_dynamics_of_the_simulated_motion"]),
+ ("stage-ignores-its-code", "pipelines/stage_cache.py", 'for digests, resolve in ((s.get("code", {}), Path(self.root).joinpath), (s.get("outputs", {}), Path)):',
+     'for digests, resolve in ((s.get("outputs", {}), Path),):', ["tests/test_stage_cache.py::test_its_code_changed_reruns"]),
+ ("stage-ignores-its-outputs", "pipelines/stage_cache.py", 'for digests, resolve in ((s.get("code", {}), Path(self.root).joinpath), (s.get("outputs", {}), Path)):',
+     'for digests, resolve in ((s.get("code", {}), Path(self.root).joinpath),):', ["tests/test_stage_cache.py::test_a_stamp_written_before_its_outputs_are_whole_is_not_taken"]),
+ ("stage-key-without-options", "pipelines/stage_cache.py", '"stage": self.name, "options": self.options,', '"stage": self.name,', ["tests/test_stage_cache.py::test_its_options_changed_reruns"]),
+ ("stage-code-without-lazy-imports", "pipelines/stage_cache.py", "    for node in ast.walk(tree):", "    for node in tree.body:", ["tests/test_stage_cache.py::test_its_code_changed_reruns"]),
+ ("reuse-forgets-its-problems", "pipelines/reproduce.py", '    args.problems += record.get("problems", [])', '    pass', ["tests/test_stage_cache.py::test_a_reused_processing_stage_reports_its_failed_trials"]),
+ ("setup-stamp-ignores-pynumero", "pipelines/check_setup.py", 'parts += [str(pyomo_config_dir()), _stat(lib), ctypes.util.find_library("amplsolver")]',
+     'parts += [ctypes.util.find_library("amplsolver")]', ["tests/test_stage_cache.py::test_a_piece_missing_after_a_passed_check_is_named"]),
 ]
 
 def run(name, path, old, new, tests):

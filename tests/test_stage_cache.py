@@ -227,3 +227,29 @@ def test_reproduce_trusts_the_stamp_without_a_child_process(setup_stamp, monkeyp
         raise AssertionError("the setup check started a process although nothing changed")
     monkeypatch.setattr(subprocess, "run", no_child)
     assert reproduce._check_setup() == 0
+
+
+# --- work beside the main line (pipelines/side_jobs.py) -------------------------------------------
+
+def _says_and_returns(x):
+    print(f"drawing {x}")
+    return [x, x]
+
+
+def _raises(x):
+    raise ValueError(f"no data for {x}")
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_a_side_job_gives_its_value_and_output_or_its_error(enabled, capsys):
+    from pipelines.side_jobs import SideJobError, SideJobs
+    side = SideJobs(enabled=enabled)
+    try:
+        ok, bad = side.submit(_says_and_returns, "fig1"), side.submit(_raises, "fig3")
+        assert capsys.readouterr().out == ""      # printed when collected, in stage order
+        assert side.result(ok) == ["fig1", "fig1"]
+        assert capsys.readouterr().out == "drawing fig1\n"
+        with pytest.raises(SideJobError, match="^ValueError: no data for fig3$"):
+            side.result(bad)
+    finally:
+        side.close()
