@@ -81,6 +81,14 @@ def _module_file(name: str, root: Path) -> Path | None:
 def _imported_names(path: Path, module: str) -> set[str]:
     """Every module name an import statement in `path` may load, at any depth (imports inside
     functions included: they run when the stage does), with the packages above each."""
+    st = path.stat()
+    return set(_parsed_imports(path, module, st.st_mtime_ns, st.st_size))
+
+
+@lru_cache(maxsize=None)
+def _parsed_imports(path: Path, module: str, mtime_ns: int, size: int) -> frozenset[str]:
+    """_imported_names, parsed once per version of the file in a process (several stages share
+    most of their modules)."""
     tree = ast.parse(path.read_bytes(), filename=str(path))
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     names: set[str] = set()
@@ -99,7 +107,7 @@ def _imported_names(path: Path, module: str) -> set[str]:
     for n in names:
         parts = n.split(".")
         with_parents.update(".".join(parts[:k]) for k in range(1, len(parts) + 1))
-    return with_parents
+    return frozenset(with_parents)
 
 
 def code_files(modules: Sequence[str], root: Path = PROJECT_ROOT) -> list[Path]:
