@@ -14,7 +14,7 @@ import contextlib
 import io
 import multiprocessing as mp
 import sys
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import BrokenExecutor, Future, ProcessPoolExecutor
 from typing import Any, Callable
 
 
@@ -45,15 +45,25 @@ class SideJobs:
             done: Future = Future()
             done.set_result(_captured(fn, args))
             return done
-        if self._pool is None:
-            # fork: the child starts with what this process has imported; it never needs casadi
-            # (figures, the OpenSim route), so OpenSim's libcasadi (see pipelines.batch) is no matter
-            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
-        return self._pool.submit(_captured, fn, args)
+        for _ in range(2):
+            if self._pool is None:
+                # fork: the child starts with what this process has imported; it never needs
+                # casadi (figures, the OpenSim route), so OpenSim's libcasadi (pipelines.batch)
+                # is no matter
+                self._pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
+            try:
+                return self._pool.submit(_captured, fn, args)
+            except BrokenExecutor:  # the process died (killed, out of memory): start another
+                self._pool.shutdown(wait=False)
+                self._pool = None
+        raise SideJobError("the process beside the main line cannot be started")
 
     def result(self, future: Future) -> Any:
         """The job's value, after printing what it printed; raises SideJobError if it raised."""
-        value, out, err, error = future.result()
+        try:
+            value, out, err, error = future.result()
+        except BrokenExecutor as exc:
+            raise SideJobError(f"the process beside the main line died ({type(exc).__name__})") from None
         sys.stdout.write(out)
         sys.stderr.write(err)
         if error is not None:

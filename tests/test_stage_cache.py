@@ -253,3 +253,19 @@ def test_a_side_job_gives_its_value_and_output_or_its_error(enabled, capsys):
             side.result(bad)
     finally:
         side.close()
+
+
+def _dies(x):
+    import os
+    os._exit(3)
+
+
+def test_a_side_process_that_dies_is_an_error_and_the_next_job_runs(capsys):
+    from pipelines.side_jobs import SideJobError, SideJobs
+    side = SideJobs(enabled=True)
+    try:
+        with pytest.raises(SideJobError, match="died"):
+            side.result(side.submit(_dies, 0))
+        assert side.result(side.submit(_says_and_returns, "fig3")) == ["fig3", "fig3"]
+    finally:
+        side.close()
