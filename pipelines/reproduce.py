@@ -258,6 +258,8 @@ def _study(args: argparse.Namespace) -> None:
     if (sims.status != "optimal").any():
         args.problems.append(f"simulations: {(sims.status != 'optimal').sum()} failed")
     tables, figures, failed_figures = _study_results(args, sims, rows, by_id)
+    if batch["solved"] == 0 and "results" in args.reused:  # nothing solved, nothing redrawn
+        args.reused.add("simulations")
     args.study = {"sims": sims, **tables, "batch": batch, "figures": figures,
                   "failed_figures": failed_figures}
     for name, why in failed_figures.items():

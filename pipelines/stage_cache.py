@@ -20,6 +20,7 @@ their bytes (processed trials feed the simulation cache keys).
 from __future__ import annotations
 
 import ast
+import fnmatch
 import hashlib
 import json
 from dataclasses import dataclass, field
@@ -44,10 +45,16 @@ def sha256_file(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+#: files in an input folder that are not inputs: logs that tools write beside what they read
+#: (OpenSim writes opensim.log beside a model it loads, e.g. in reference_data/models/)
+NOT_INPUTS = ("*.log",)
+
+
 def _visible(path: Path, root: Path) -> bool:
-    """Hidden names (stamps, partial folders, temporary files) and caches are not inputs."""
+    """Hidden names (stamps, partial folders, temporary files), caches and logs are not inputs."""
     rel = path.relative_to(root).parts
-    return not any(p.startswith(".") or p == "__pycache__" for p in rel)
+    return not (any(p.startswith(".") or p == "__pycache__" for p in rel)
+                or any(fnmatch.fnmatch(path.name, pattern) for pattern in NOT_INPUTS))
 
 
 def expand(paths: Iterable[Path]) -> list[Path]:

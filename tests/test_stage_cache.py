@@ -59,9 +59,10 @@ def test_an_input_file_added_reruns(tmp_path, project):
     assert _stage(tmp_path, project).up_to_date() is None
 
 
-def test_hidden_files_are_not_inputs(tmp_path, project):
+def test_hidden_files_and_logs_are_not_inputs(tmp_path, project):
     _run(_stage(tmp_path, project), tmp_path)
     (tmp_path / "in" / ".stamp-other.json").write_text("{}")
+    (tmp_path / "in" / "opensim.log").write_text("a tool's log beside its input")
     assert _stage(tmp_path, project).up_to_date() is not None
 
 
