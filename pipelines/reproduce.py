@@ -91,10 +91,18 @@ def _virtual_lab(args: argparse.Namespace) -> None:
         print(f"  {args.raw} already holds recordings: not recording new ones")
     else:
         record_cohort(args.raw, args.truth, seed=args.seed)
-    if any(args.truth.glob("*/*_truth.json")):  # drawn beside the processing; see _collect
-        args.pending["virtual lab"] = _side(args).submit(_lab_figures, args.raw, args.truth, args.out / "figures")
+    if any(args.truth.glob("*/*_truth.json")):  # drawn beside, after the real cyclist; see _collect
+        args.deferred.append(("virtual lab", _lab_figures, (args.raw, args.truth, args.out / "figures")))
     else:
         stage.done([])
+
+
+def _submit_deferred(args: argparse.Namespace) -> None:
+    """Start the side jobs that wait for a turn (the virtual lab's figures: after the real
+    cyclist, whom the processing waits for)."""
+    for name, fn, fn_args in getattr(args, "deferred", []):
+        args.pending[name] = _side(args).submit(fn, *fn_args)
+    args.deferred = []
 
 
 def _collect(args: argparse.Namespace, name: str) -> None:
@@ -133,6 +141,7 @@ def _process(args: argparse.Namespace) -> None:
     stage = _processing_stage(args)
     record = stage.up_to_date()
     if record is not None:
+        _submit_deferred(args)
         return _reused(args, "processing", record)
     stage.begin()
     problems_before = len(args.problems)
@@ -156,6 +165,7 @@ def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Pa
     argv += [x for check in args.allow for x in ("--allow", check)]
     argv += ["--rotate-lab"] if args.rotate_lab else []
     real = _start_real_cyclist(args)
+    _submit_deferred(args)
     try:
         if process(argv) != 0:
             args.problems.append("processing: some trials failed (listed above)")
@@ -220,9 +230,8 @@ def _figure_stage(args: argparse.Namespace, name: str) -> Stage:
 
 def _figures(args: argparse.Namespace) -> None:
     """Figure 1 (the model's curves; started beside by the virtual-lab stage) and Figure 3 (the
-    processed trials; drawn beside the batch, collected after it), each reused when its stamp
-    matches; the virtual lab's figures are collected here. The rest come from the batch."""
-    _collect(args, "virtual lab")
+    processed trials; drawn beside the batch, collected after it, as are the virtual lab's
+    figures), each reused when its stamp matches. The rest come from the batch."""
     fresh = 0
     for name in ("fig1", "fig3"):
         stage = _figure_stage(args, name)
@@ -248,8 +257,9 @@ def _study(args: argparse.Namespace) -> None:
     from pipelines.study import run_simulations
     try:
         sims, rows, batch = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only)
-    finally:
-        _collect(args, "fig3")  # drawn beside the batch
+    finally:  # drawn beside the batch
+        _collect(args, "virtual lab")
+        _collect(args, "fig3")
     by_id = {r["sim_id"]: r for r in rows}
     print(f"  {len(sims)} simulations: {batch['solved']} solved, "
           f"{batch['cached']} from the cache, {(sims.status != 'optimal').sum()} failed")
@@ -379,7 +389,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.real_cyclist = None if str(args.real_cyclist).lower() == "none" else args.real_cyclist
     if _check_setup() != 0:
         return 1
-    args.problems, args.study, args.reused, args.pending = [], None, set(), {}
+    args.problems, args.study, args.reused, args.pending, args.deferred = [], None, set(), {}, []
     # work independent of the main line runs beside it on another core (not with --jobs 1)
     args.side = SideJobs(enabled=(args.jobs or os.cpu_count() or 1) > 1)
     timings: list[tuple[str, float]] = []
@@ -396,6 +406,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.problems.append(f"stage {name}: {type(exc).__name__}: {exc}")
                 print(f"  stage {name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             timings.append((name, time.perf_counter() - t0))
+        _submit_deferred(args)
         for name in list(args.pending):  # side jobs whose stage did not collect them (it failed)
             _collect(args, name)
         if args.study is not None:
