@@ -13,20 +13,76 @@ every figure was drawn (130 after Ctrl-C).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 from typing import Callable, Sequence
 
-from pipelines import figures
-from pipelines.check_setup import main as check_setup
+from pipelines.side_jobs import SideJobError, SideJobs
+from pipelines.stage_cache import Stage, stamp_path
 
-Stage = tuple[str, Callable[[argparse.Namespace], None]]
+StageFn = tuple[str, Callable[[argparse.Namespace], None]]
+#: the stage modules a stage runs (what they import is found by pipelines.stage_cache)
+PROCESSING_CODE = ("pipelines.process", "pipelines.process_opensim", "pipelines.velocity_at_peak_force")
+VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.__main__", "pipelines.virtual_lab.figure")
+FIGURES_CODE = ("pipelines.figures",)
+RESULTS_CODE = ("pipelines.study",)
+#: the result figures drawn beside (pipelines.side_jobs) while this process draws the others:
+#: about half the drawing time (measured with cProfile: fig5 and fig4 against fig2, fig6, fig7,
+#: the real cyclist's, and the statistics)
+BESIDE_FIGURES = ("fig5", "fig4")
+
+
+def _side(args: argparse.Namespace) -> SideJobs:
+    """The process beside the main line (pipelines.side_jobs); inline if main() made none."""
+    if getattr(args, "side", None) is None:
+        args.side = SideJobs(enabled=False)
+    return args.side
+
+
+def _lab_figures(raw: Path, truth: Path, out_dir: Path) -> list[Path]:
+    """The virtual lab's two figures (a side job)."""
+    from pipelines.virtual_lab.figure import lab_vs_real_figure, virtual_lab_figure
+    return virtual_lab_figure(raw, truth, out_dir) + lab_vs_real_figure(truth, out_dir)
+
+
+def _figure(name: str, out_dir: Path, processed: Path) -> list[Path]:
+    """Figure 1 or 3 (a side job)."""
+    from pipelines import figures
+    return figures.FIGURES[name](out_dir, processed)
+
+
+def _reused(args: argparse.Namespace, stage: str, record: dict) -> None:
+    """A stage whose stamp matched: say so, and report again the problems it found when it ran."""
+    args.reused.add(stage)
+    print("  (up to date: inputs, code and options unchanged; outputs as written)")
+    for line in record.get("lines", []):
+        print(line)
+    args.problems += record.get("problems", [])
+
+
+def _virtual_lab_stage(args: argparse.Namespace) -> Stage:
+    from pipelines.reference_data import reference_dir
+    return Stage("virtual lab", stamp_path(args.out / "figures", "virtual_lab"),
+                 inputs=[args.raw, args.truth, reference_dir()], code=VIRTUAL_LAB_CODE,
+                 options={"seed": args.seed, "raw": str(args.raw), "truth": str(args.truth),
+                          "figures": str(args.out / "figures")})
 
 
 def _virtual_lab(args: argparse.Namespace) -> None:
+    """Record the cohort if data/raw needs it, and draw the lab's figures; reused when the
+    recordings, the truth, the lab's code and the seed are those of the last run."""
+    fig1 = _figure_stage(args, "fig1")
+    if fig1.up_to_date() is None:  # Figure 1 needs nothing recorded: drawn beside from the start
+        fig1.begin()
+        args.pending["fig1"] = _side(args).submit(_figure, "fig1", args.out / "figures", args.processed)
+    stage = _virtual_lab_stage(args)
+    record = stage.up_to_date()
+    if record is not None:
+        return _reused(args, "virtual lab", record)
+    stage.begin()
     from pipelines.virtual_lab.__main__ import record_cohort, stale_lab_recordings
-    from pipelines.virtual_lab.figure import lab_vs_real_figure, virtual_lab_figure
     stale = stale_lab_recordings(args.raw, args.seed)
     if stale:
         print(f"  {args.raw}: the virtual lab's recordings were {stale}: recording them again")
@@ -35,88 +91,242 @@ def _virtual_lab(args: argparse.Namespace) -> None:
         print(f"  {args.raw} already holds recordings: not recording new ones")
     else:
         record_cohort(args.raw, args.truth, seed=args.seed)
-    if any(args.truth.glob("*/*_truth.json")):
-        for path in virtual_lab_figure(args.raw, args.truth, args.out / "figures"):
-            print(f"  wrote {path}")
-        for path in lab_vs_real_figure(args.truth, args.out / "figures"):
-            print(f"  wrote {path}")
+    if any(args.truth.glob("*/*_truth.json")):  # drawn beside, after the real cyclist; see _collect
+        args.deferred.append(("virtual lab", _lab_figures, (args.raw, args.truth, args.out / "figures")))
+    else:
+        stage.done([])
+
+
+def _submit_deferred(args: argparse.Namespace) -> None:
+    """Start the side jobs that wait for a turn (the virtual lab's figures: after the real
+    cyclist, whom the processing waits for)."""
+    for name, fn, fn_args in getattr(args, "deferred", []):
+        args.pending[name] = _side(args).submit(fn, *fn_args)
+    args.deferred = []
+
+
+def _collect(args: argparse.Namespace, name: str) -> None:
+    """Wait for a side job of name "virtual lab", "fig1" or "fig3": print what it printed and
+    wrote, and stamp its stage; a job that raised is reported as it was before it ran beside."""
+    future = args.pending.pop(name, None)
+    if future is None:
+        return
+    try:
+        paths = args.side.result(future)
+    except SideJobError as exc:
+        problem = f"stage {name}: {exc}" if name == "virtual lab" else f"figure {name}: {exc}"
+        args.problems.append(problem)
+        print(f"  {problem.replace(':', ' failed:', 1)}", file=sys.stderr if name == "virtual lab" else sys.stdout)
+        return
+    for path in paths:
+        print(f"  wrote {path}")
+    (_virtual_lab_stage(args) if name == "virtual lab" else _figure_stage(args, name)).done(paths)
+
+
+def _processing_stage(args: argparse.Namespace) -> Stage:
+    """Processing's inputs: the recordings, the lab's truth (validation), the reference data (the
+    reference model, the real cyclist) and the real cyclist's folder; its options as given."""
+    from pipelines.reference_data import reference_dir
+    real = [Path(args.real_cyclist)] if args.real_cyclist is not None else []
+    return Stage("processing", stamp_path(args.processed, "processing"),
+                 inputs=[args.raw, args.truth, reference_dir(), *real], code=PROCESSING_CODE,
+                 options={"raw": str(args.raw), "truth": str(args.truth), "processed": str(args.processed),
+                          "out": str(args.out), "allow": sorted(args.allow), "rotate_lab": args.rotate_lab,
+                          "real_cyclist": str(args.real_cyclist)})
 
 
 def _process(args: argparse.Namespace) -> None:
+    """Process the recordings and the real cyclist; reused (nothing rewritten) when the stamp
+    matches, reporting the trials that failed when it ran."""
+    stage = _processing_stage(args)
+    record = stage.up_to_date()
+    if record is not None:
+        _submit_deferred(args)
+        return _reused(args, "processing", record)
+    stage.begin()
+    problems_before = len(args.problems)
+    validation = args.out / "results" / "pipeline_validation.csv"
+    velocity = args.out / "results" / "velocity_at_peak_force.csv"
+    failed = _process_recordings(args, validation, velocity)
+    # what a reuse reports again: the same problems, with the trials that failed and why
+    lines = [f"  FAILED {name}: {why}" for name, why in failed.items()]
+    stage.done([args.processed, validation, velocity],
+               {"problems": args.problems[problems_before:], "lines": lines, "failed": failed})
+
+
+def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Path) -> dict[str, str]:
+    """Processing proper: the cohort here, the real cyclist beside it; then the velocity table of
+    every processed trial. Returns the trials that failed (name: why), the real cyclist's too."""
+    import json
     from pipelines.process import main as process
-    argv = ["--raw", str(args.raw), "--out", str(args.processed),
-            "--validation", str(args.out / "results" / "pipeline_validation.csv")]
+    argv = ["--raw", str(args.raw), "--out", str(args.processed), "--validation", str(validation)]
     if any(args.truth.glob("*/*_truth.json")):
         argv += ["--truth", str(args.truth)]
     argv += [x for check in args.allow for x in ("--allow", check)]
     argv += ["--rotate-lab"] if args.rotate_lab else []
-    if process(argv) != 0:
-        args.problems.append("processing: some trials failed (listed above)")
-        print("  some trials failed (listed above); the rest goes on")
+    real = _start_real_cyclist(args)
+    _submit_deferred(args)
+    try:
+        if process(argv) != 0:
+            args.problems.append("processing: some trials failed (listed above)")
+            print("  some trials failed (listed above); the rest goes on")
+    finally:  # the real cyclist's folder is whole before anything reads data/processed
+        real_failed = _finish_real_cyclist(args, real)
     if any(args.processed.glob("*/*.csv")):
         from pipelines.velocity_at_peak_force import write_velocity_table
-        out = args.out / "results" / "velocity_at_peak_force.csv"
-        write_velocity_table(args.processed, out)
-        print(f"  wrote {out}")
-    _real_cyclist(args)
+        write_velocity_table(args.processed, velocity)
+        print(f"  wrote {velocity}")
+    report = args.processed / "processing_report.json"
+    failed = json.loads(report.read_text())["failed"] if report.is_file() else {}
+    return failed | real_failed
 
 
-def _real_cyclist(args: argparse.Namespace) -> None:
+def _real_cyclist_job(folder: Path, processed: Path) -> tuple[int, dict[str, str]]:
+    """The OpenSim route for one cyclist folder (a side job): (trials processed, failed)."""
+    from pipelines.process_opensim import process_cyclist_folder
+    r = process_cyclist_folder(folder, processed)
+    return len(r.processed), dict(r.failed)
+
+
+def _start_real_cyclist(args: argparse.Namespace):
     """The real cyclist (reference_data/wilkinson-seated-sprint, OpenSim route) beside the cohort,
-    unless --raw already holds a cyclist of that id."""
+    unless --raw already holds a cyclist of that id: (id, folder, side job) or None."""
     import json
     folder = args.real_cyclist
     if folder is None:
-        return
+        return None
     subject = next(Path(folder).glob("*_subject.json"), None)
     if subject is None:
         print(f"  {folder}: no *_subject.json; the real cyclist is left out")
-        return
+        return None
     sid = json.loads(subject.read_text())["id"]
     if (args.raw / sid).is_dir():
-        return
-    from pipelines.process_opensim import process_cyclist_folder
-    r = process_cyclist_folder(folder, args.processed)
-    print(f"  the real cyclist {sid} ({folder}): {len(r.processed)} trials processed"
-          + (f", {len(r.failed)} failed (above)" if r.failed else ""))
-    if r.failed:
-        args.problems.append(f"the real cyclist {sid}: {len(r.failed)} trials failed (listed above)")
+        return None
+    return sid, folder, _side(args).submit(_real_cyclist_job, Path(folder), args.processed)
+
+
+def _finish_real_cyclist(args: argparse.Namespace, started) -> dict[str, str]:
+    """Wait for the real cyclist; its failed trials (name: why)."""
+    if started is None:
+        return {}
+    sid, folder, job = started
+    try:
+        n, failed = args.side.result(job)
+    except SideJobError as exc:  # as process_subject reports a cyclist's unexpected fault
+        n, failed = 0, {f"{sid} (all trials)": f"{folder}: unexpected {exc}"}
+        print(f"FAILED {sid} (all trials): {failed[f'{sid} (all trials)']}", file=sys.stderr)
+    print(f"  the real cyclist {sid} ({folder}): {n} trials processed"
+          + (f", {len(failed)} failed (above)" if failed else ""))
+    if failed:
+        args.problems.append(f"the real cyclist {sid}: {len(failed)} trials failed (listed above)")
+    return failed
+
+
+def _figure_stage(args: argparse.Namespace, name: str) -> Stage:
+    inputs = {"fig1": [], "fig3": [args.processed]}[name]
+    return Stage(name, stamp_path(args.out / "figures", name), inputs=inputs, code=FIGURES_CODE,
+                 options={"figures": str(args.out / "figures"), "processed": str(args.processed)})
 
 
 def _figures(args: argparse.Namespace) -> None:
-    for name in ("fig1", "fig3"):  # from the model and the processed data; the rest from the batch
-        try:
-            for path in figures.FIGURES[name](args.out / "figures", args.processed):
-                print(f"  wrote {path}")
-        except Exception as exc:  # noqa: BLE001 - a figure that cannot be drawn is reported
-            args.problems.append(f"figure {name}: {type(exc).__name__}: {exc}")
-            print(f"  figure {name} failed: {type(exc).__name__}: {exc}")
+    """Figure 1 (the model's curves; started beside by the virtual-lab stage) and Figure 3 (the
+    processed trials; drawn beside the batch, collected after it, as are the virtual lab's
+    figures), each reused when its stamp matches. The rest come from the batch."""
+    fresh = 0
+    for name in ("fig1", "fig3"):
+        stage = _figure_stage(args, name)
+        if name not in args.pending and stage.up_to_date() is not None:
+            print(f"  {name} up to date")
+            fresh += 1
+        elif name == "fig1":
+            if "fig1" not in args.pending:
+                stage.begin()
+                args.pending["fig1"] = _side(args).submit(_figure, "fig1", args.out / "figures", args.processed)
+            _collect(args, "fig1")
+        else:
+            stage.begin()
+            args.pending["fig3"] = _side(args).submit(_figure, "fig3", args.out / "figures", args.processed)
+            print("  fig3: drawn beside the batch")
+    if fresh == 2:
+        args.reused.add("figures")
 
 
 def _study(args: argparse.Namespace) -> None:
-    from pipelines.study import run_study
-    args.study = run_study(args.processed, args.out, args.cache, args.jobs, args.only)
-    sims = args.study["sims"]
-    print(f"  {len(sims)} simulations: {args.study['batch']['solved']} solved, "
-          f"{args.study['batch']['cached']} from the cache, {(sims.status != 'optimal').sum()} failed")
+    """The batch (cached per simulation), then statistics and figures 2 and 4-7, reused when
+    simulations.csv, the results' time series, the processed trials and their code are unchanged."""
+    from pipelines.study import run_simulations
+    try:
+        sims, rows, batch, scaling = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only)
+    finally:  # drawn beside the batch
+        _collect(args, "virtual lab")
+        _collect(args, "fig3")
+    by_id = {r["sim_id"]: r for r in rows}
+    print(f"  {len(sims)} simulations: {batch['solved']} solved, "
+          f"{batch['cached']} from the cache, {(sims.status != 'optimal').sum()} failed")
     for r in sims[sims.status == "error"].itertuples():  # tracebacks: paper/REPORT.md
         print(f"  error in {r.sim_id}: {r.message}")
-    for name, why in args.study["failed_figures"].items():
-        print(f"  figure {name} failed: {why}")
-        args.problems.append(f"figure {name}: {why}")
     if (sims.status != "optimal").any():
         args.problems.append(f"simulations: {(sims.status != 'optimal').sum()} failed")
+    tables, figures, failed_figures = _study_results(args, sims, rows, by_id)
+    if batch["solved"] == 0 and "results" in args.reused:  # nothing solved, nothing redrawn
+        args.reused.add("simulations")
+    args.study = {"sims": sims, **tables, "batch": batch, "scaling": scaling,
+                  "settings": scaling["settings"], "figures": figures, "failed_figures": failed_figures}
+    for name, why in failed_figures.items():
+        print(f"  figure {name} failed: {why}")
+        args.problems.append(f"figure {name}: {why}")
+
+
+def _study_results(args: argparse.Namespace, sims, rows: list[dict], by_id: dict) -> tuple[dict, list, dict]:
+    """Statistics and result figures, or what the last run made of the same results (Table 1 and
+    its statistics kept exactly, pickled beside the stamp)."""
+    import pickle
+    series = [Path(r["series_file"]) for r in rows if r.get("series_file")]
+    stage = Stage("results", stamp_path(args.out, "results"),
+                  inputs=[args.out / "results" / "simulations.csv", args.processed, *series],
+                  code=RESULTS_CODE, options={"out": str(args.out), "processed": str(args.processed)})
+    tables_file = args.out / ".stamp-results-tables.pickle"
+    record = stage.up_to_date()
+    if record is not None:
+        print("  statistics and result figures up to date")
+        args.reused.add("results")
+        return pickle.loads(tables_file.read_bytes()), [Path(p) for p in record["figures"]], {}
+    stage.begin()
+    from pipelines.atomic import write_atomic
+    from pipelines.study import STUDY_FIGURES, study_figures, study_statistics
+    beside = _side(args).submit(study_figures, sims, by_id, args.processed, args.out, BESIDE_FIGURES)
+    tables = study_statistics(sims, args.out)
+    here = tuple(n for n in STUDY_FIGURES if n not in BESIDE_FIGURES)
+    figures, failed = study_figures(sims, by_id, args.processed, args.out, here)
+    try:
+        more, more_failed = args.side.result(beside)
+    except SideJobError as exc:  # the side process itself failed: every figure it had is missing
+        more, more_failed = [], {n: str(exc) for n in BESIDE_FIGURES}
+    figures += more
+    failed = {n: (failed | more_failed)[n] for n in STUDY_FIGURES if n in failed or n in more_failed}
+    if not failed:  # a figure that failed is tried again next time
+        write_atomic(tables_file, lambda p: p.write_bytes(pickle.dumps(tables)))
+        stage.done([args.out / "tables", tables_file, *figures], {"figures": [str(p) for p in figures]})
+    return tables, figures, failed
 
 
 def _benchmark(args: argparse.Namespace) -> None:
     """bench/simulation.py in a process of its own: this one may hold OpenSim (the OpenSim route),
     whose libcasadi keeps casadi and so the compiled route out (model.solver.compiled_route_error)."""
+    import importlib.util
     import subprocess
     from model.solver import without_foreign_casadi
     if (args.processed / "C01" / "C01_100rpm_13Nm.csv").is_file():
         bench = Path(__file__).resolve().parents[1] / "bench" / "simulation.py"
-        subprocess.run([sys.executable, str(bench), "--processed", str(args.processed), "--out",
-                        str(args.out / "results" / "bench_simulation.csv"), "--if-stale"],
+        argv = ["--processed", str(args.processed), "--out", str(args.out / "results" / "bench_simulation.csv")]
+        spec = importlib.util.spec_from_file_location("bench_simulation", bench)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)  # its top level imports nothing heavy
+        if module.current(argv):  # asked here: a process costs more than the answer
+            args.reused.add("benchmark")
+            print(f"  {argv[-1]} is current (same code and trials): not measured again")
+            return
+        subprocess.run([sys.executable, str(bench), *argv, "--if-stale"],
                        check=True, env=without_foreign_casadi())
 
 
@@ -125,7 +335,13 @@ def _check_setup() -> int:
     the OpenSim route (processing), and OpenSim and casadi cannot share one process."""
     import subprocess
     from model.solver import default_route, without_foreign_casadi
-    if default_route() == "compiled":
+    from pipelines.check_setup import checked_routes, main as check_setup
+    routes = {"reference"} | ({"compiled"} if default_route() == "compiled" else set())
+    if checked_routes(routes) == routes:  # milliseconds: nothing the checks depend on changed
+        print(f"solver chain OK ({', '.join(sorted(routes))} route: as last checked, nothing it "
+              "depends on has changed)")
+        return 0
+    if "compiled" in routes:
         rc = subprocess.run([sys.executable, "-m", "pipelines.check_setup", "--route", "compiled"],
                             env=without_foreign_casadi()).returncode
         if rc:
@@ -133,7 +349,7 @@ def _check_setup() -> int:
     return check_setup(["--route", "reference"])
 
 
-STAGES: list[Stage] = [("virtual lab", _virtual_lab), ("processing", _process),
+STAGES: list[StageFn] = [("virtual lab", _virtual_lab), ("processing", _process),
                        ("figures", _figures), ("simulations", _study), ("benchmark", _benchmark)]
 
 
@@ -173,8 +389,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.real_cyclist = None if str(args.real_cyclist).lower() == "none" else args.real_cyclist
     if _check_setup() != 0:
         return 1
-    args.problems, args.study = [], None
+    args.problems, args.study, args.reused, args.pending, args.deferred = [], None, set(), {}, []
+    # work independent of the main line runs beside it on another core (not with --jobs 1)
+    args.side = SideJobs(enabled=(args.jobs or os.cpu_count() or 1) > 1)
     timings: list[tuple[str, float]] = []
+    interrupted = False
     try:
         for name, run in STAGES:
             print(f"[{name}]")
@@ -187,6 +406,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.problems.append(f"stage {name}: {type(exc).__name__}: {exc}")
                 print(f"  stage {name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             timings.append((name, time.perf_counter() - t0))
+        _submit_deferred(args)
+        for name in list(args.pending):  # side jobs whose stage did not collect them (it failed)
+            _collect(args, name)
         if args.study is not None:
             from pipelines.report import write_report
             try:
@@ -196,12 +418,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             except Exception as exc:  # noqa: BLE001
                 args.problems.append(f"report: {type(exc).__name__}: {exc}")
     except KeyboardInterrupt:
+        interrupted = True
         print("\ninterrupted: stopped the batch; finished simulations stay cached, nothing of "
               "the interrupted ones was kept", file=sys.stderr)
         return 130
+    finally:
+        args.side.close(interrupted)
     print("\ntime per stage:")
     for name, seconds in timings:
-        print(f"  {name:<14s} {seconds:8.2f} s")
+        print(f"  {name:<14s} {seconds:8.2f} s" + ("  (up to date)" if name in args.reused else ""))
     print(f"  {'total':<14s} {sum(s for _, s in timings):8.2f} s")
     for p in args.problems:
         print(f"PROBLEM {p}", file=sys.stderr)
