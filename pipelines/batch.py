@@ -13,30 +13,31 @@ trial the problem cannot be built from) is an error: reported with its traceback
 """
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import os
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, Iterator
 
 
 from model.defaults import (DEFAULT_COST_CONSTANTS, DEFAULT_CURVES, FAST, FIBRE_COMBINATIONS, MIXED,
                             SLOW)
 from model.fibres import FibreType
 from pipelines.atomic import write_text_atomic
-from pipelines.executor import Executor, Outcome, ProcessExecutor
+from pipelines.executor import Executor, Outcome, make_executor
 from pipelines.machine import machine_description
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "model"
 #: code outside model/ that also shapes a result: how trials are read and results written
 RESULT_CODE = [Path(__file__).resolve().parent / n for n in ("processed.py", "simulate.py", "batch.py")]
-#: how worker processes start: from a fresh server process, not as forks of the parent. A parent
-#: that has imported opensim (the OpenSim route, the muscle-path fit) holds OpenSim's libcasadi,
-#: which clashes with casadi's, and forked workers would inherit it and lose the compiled route
-#: (model.solver.compiled_route_error). Workers are persistent, so each pays its imports once.
-WORKER_START_METHOD = "forkserver"
+#: lock files in the cache folder (no leading dot: that marks temporary files). Every run holds
+#: RUN_LOCK shared; a run that can take it exclusively at its start is alone and may remove
+#: temporary files. WRITE_LOCK is held while one result is written.
+RUN_LOCK, WRITE_LOCK = "runs.lock", "write.lock"
 #: seeds tried after a failure, in order (the first attempt uses the job's own seed)
 RETRY_SEEDS = (101, 202)
 SENSITIVITY_TRIAL = ("C01", "60rpm_13Nm")
@@ -150,29 +151,58 @@ def _crash_file(cache: Path, key: str) -> Path:
     return cache / f"{key}.crash.txt"
 
 
+@contextlib.contextmanager
+def _locked(path: Path, exclusive: bool = True) -> Iterator[None]:
+    """Hold an advisory lock (flock) on `path` for the block; flock also holds across the
+    machines sharing a folder on NFS (Linux emulates it with POSIX locks there)."""
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        yield
+
+
+@contextlib.contextmanager
+def _run_holding(cache: Path) -> Iterator[bool]:
+    """Hold the cache for one run (RUN_LOCK, shared with other runs); yields whether this run
+    was alone when it started, i.e. whether temporary files there are stale."""
+    with open(cache / RUN_LOCK, "a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            alone = True
+        except BlockingIOError:
+            alone = False
+        fcntl.flock(f, fcntl.LOCK_SH)  # from here on, other runs may start beside this one
+        yield alone
+
+
 def record_outcome(outcome: Outcome, cache: Path) -> str:
     """Cache a job's result (written atomically, series first, JSON last: the JSON's presence
-    means a whole result) or write its crash file; returns the classification."""
+    means a whole result) or write its crash file; returns the classification. A result is
+    written once: under WRITE_LOCK, and not if another run has written that key meanwhile
+    (its pair stays whole; a reader that has its JSON never gets another run's series)."""
     from pipelines.simulate import write_result
     kind = classify(outcome)
     key = outcome.key
-    if kind in ("solved", "failed"):
-        result, extra = outcome.value
-        write_result(result, cache, key, extra | {"worker_attempts": outcome.attempts})
-        _crash_file(cache, key).unlink(missing_ok=True)
-    elif kind == "error" and outcome.value is not None:
-        result, _ = outcome.value
-        write_text_atomic(_crash_file(cache, key), result.traceback or result.message)
-    else:
-        write_text_atomic(_crash_file(cache, key), outcome.crashed or outcome.error)
+    with _locked(cache / WRITE_LOCK):
+        if kind in ("solved", "failed"):
+            result, extra = outcome.value
+            if not (cache / f"{key}.json").is_file():
+                write_result(result, cache, key, extra | {"worker_attempts": outcome.attempts})
+            _crash_file(cache, key).unlink(missing_ok=True)
+        elif kind == "error" and outcome.value is not None:
+            result, _ = outcome.value
+            write_text_atomic(_crash_file(cache, key), result.traceback or result.message)
+        else:
+            write_text_atomic(_crash_file(cache, key), outcome.crashed or outcome.error)
     return kind
 
 
-def clean_cache(cache: Path, keys: Iterable[str]) -> list[Path]:
+def clean_cache(cache: Path, keys: Iterable[str], temporary: bool = True) -> list[Path]:
     """Remove what an earlier, interrupted or crashed run left: crash files of the jobs about
-    to run or already cached (they are stale either way) and half-written temporary files."""
+    to run or already cached (they are stale either way) and, if `temporary` (no other run is
+    using the cache: its files being written are temporary files too), half-written temporary
+    files."""
     stale = [_crash_file(cache, k) for k in keys if _crash_file(cache, k).is_file()]
-    stale += [p for p in cache.glob(".*.tmp*") if p.is_file()]
+    stale += [p for p in cache.glob(".*.tmp*") if p.is_file()] if temporary else []
     for p in stale:
         p.unlink(missing_ok=True)
     return stale
@@ -194,29 +224,42 @@ def interleave_structures(jobs: list[Job]) -> list[Job]:
 
 
 def run_batch(processed: Path, cache: Path, jobs: list[Job], workers: int | None = None,
-              progress: bool = True, executor: Executor | None = None) -> tuple[list[dict], dict]:
-    """Run what the cache lacks, in `workers` processes (or `executor`). Returns (scalars per
-    job, stats). Ctrl-C stops it at once (KeyboardInterrupt propagates; finished results stay
-    cached, nothing of an interrupted solve is)."""
+              progress: bool = True, executor: Executor | None = None,
+              scheduler: str | None = None) -> tuple[list[dict], dict]:
+    """Run what the cache lacks on `executor`, or on make_executor(workers, scheduler): a Dask
+    LocalCluster of `workers` processes by default, the Dask cluster at `scheduler`
+    ("tcp://host:8786"), or worker processes of our own (`scheduler="processes"`). Only this
+    process writes the cache. Returns (scalars per job, stats). Ctrl-C stops it at once
+    (KeyboardInterrupt propagates; finished results stay cached, nothing of an interrupted solve
+    is). Two runs may share a cache folder (on one machine or on several): each result is
+    written whole, once (record_outcome)."""
     cache.mkdir(parents=True, exist_ok=True)
+    with _run_holding(cache) as alone:
+        return _run_missing(processed, cache, jobs, workers, progress, executor, scheduler, alone)
+
+
+def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | None, progress: bool,
+                 executor: Executor | None, scheduler: str | None, alone: bool) -> tuple[list[dict], dict]:
     version = code_version()
     keys = {job.sim_id: cache_key(job, processed, version) for job in jobs}
-    clean_cache(cache, keys.values())
+    clean_cache(cache, keys.values(), temporary=alone)
     todo = interleave_structures([j for j in jobs if not (cache / f"{keys[j.sim_id]}.json").is_file()])
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()
     kinds: dict[str, int] = {}
     errors: dict[str, dict] = {}  # this run's errors: what the job tried (not cached)
+    run_on: dict = {}             # which executor ran them, and its start-up time
     if todo:
         from tqdm import tqdm
         bar = tqdm(total=len(todo), desc="simulations", unit="sim", disable=not progress)
         # workers without the folder `import opensim` puts on LD_LIBRARY_PATH (see
-        # WORKER_START_METHOD): OpenSim's libcasadi clashes with casadi's
+        # pipelines.executor.PROCESS_START_METHOD): OpenSim's libcasadi clashes with casadi's.
+        # Local workers (processes or a LocalCluster) start after this, with the clean one.
         from model.solver import without_foreign_casadi
         clean = without_foreign_casadi().get("LD_LIBRARY_PATH")
         os.environ.pop("LD_LIBRARY_PATH", None) if clean is None else os.environ.update(LD_LIBRARY_PATH=clean)
         tasks = {keys[j.sim_id]: (j, processed, keys[j.sim_id]) for j in todo}
-        ex = executor or ProcessExecutor(min(workers, len(todo)), context=WORKER_START_METHOD)
+        ex = executor or make_executor(min(workers, len(todo)), scheduler)
         try:
             for outcome in ex.run(run_job, tasks):
                 kind = record_outcome(outcome, cache)  # one job's fault does not stop the batch
@@ -226,6 +269,9 @@ def run_batch(processed: Path, cache: Path, jobs: list[Job], workers: int | None
                 bar.update()
         finally:
             bar.close()
+            run_on = {"executor": type(ex).__name__, "startup_s": getattr(ex, "startup_s", None)}
+            if executor is None:   # ours: close it (a LocalCluster's workers end here)
+                ex.__exit__(None, None, None)
     rows = []
     for j in jobs:
         path = cache / f"{keys[j.sim_id]}.json"
@@ -237,4 +283,4 @@ def run_batch(processed: Path, cache: Path, jobs: list[Job], workers: int | None
             rows.append({**asdict(j), **errors.get(keys[j.sim_id], {}), "status": "error", "traceback": trace,
                          "message": trace.strip().splitlines()[-1] if trace else "no result"})
     return rows, {"solved": len(todo), "cached": len(jobs) - len(todo), "wall_s": time.perf_counter() - t0,
-                  "workers": workers, "outcomes": kinds}
+                  "workers": workers, "outcomes": kinds, **run_on}

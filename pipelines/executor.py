@@ -7,8 +7,9 @@
 An executor runs `fn(*args)` for each task and yields an `Outcome` per task: its value if `fn`
 returned, its error if `fn` raised, or how its worker died. It owns everything about execution
 and nothing about what the jobs mean: the batch (pipelines/batch.py) decides what an outcome is
-(solved, failed, an error) and what is cached. Another executor (e.g. Dask) implements the same
-`run`.
+(solved, failed, an error) and what is cached. `DaskExecutor` implements the same `run` on
+dask.distributed; `make_executor` picks one (a LocalCluster by default, an existing cluster by
+its address, or "processes").
 
 `ProcessExecutor` keeps `workers` processes, each in its own process group with SIGINT ignored,
 so Ctrl-C reaches only the parent: it stops waiting, terminates the workers (the solves in
@@ -20,9 +21,12 @@ a task function may keep per-process state (e.g. built models) across the tasks 
 """
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 import os
 import signal
+import threading
+import time
 import traceback
 from collections import deque
 from dataclasses import dataclass
@@ -34,6 +38,12 @@ from typing import Any, Callable, Iterator, Protocol
 CRASH_RETRIES = 1
 #: seconds a terminated worker gets to exit before it is killed
 TERMINATE_GRACE_S = 0.5
+#: how ProcessExecutor's workers start (make_executor): from a fresh server process, not as forks
+#: of the parent. A parent that has imported opensim (the OpenSim route, the muscle-path fit)
+#: holds OpenSim's libcasadi, which clashes with casadi's, and forked workers would inherit it and
+#: lose the compiled route (model.solver.compiled_route_error). Workers are persistent, so each
+#: pays its imports once. (Dask's workers are spawned: fresh interpreters too.)
+PROCESS_START_METHOD = "forkserver"
 
 
 @dataclass(frozen=True)
@@ -180,3 +190,194 @@ class ProcessExecutor:
         if attempts[key] <= self.crash_retries:
             return None
         return Outcome(key, crashed=f"{why} (tried {attempts[key]} times)", attempts=attempts[key])
+
+
+# --- Dask ----------------------------------------------------------------------------------------
+
+#: Dask settings of a LocalCluster this module starts. The scheduler gives up on a task after its
+#: first worker death (allowed-failures 0) and DaskExecutor resubmits it itself, so that retries
+#: and the attempts it reports mean the same as ProcessExecutor's; worker-saturation 1.0 sends a
+#: worker no more tasks than it has threads (a task queued on a worker that dies would be blamed
+#: for that death too); the memory monitor's pause and kill stay Dask's defaults.
+LOCAL_CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 0,
+                        "distributed.scheduler.worker-saturation": 1.0,
+                        "distributed.worker.daemon": True}
+#: Dask's own log messages shown on a normal run (its INFO lines and the warnings of a busy worker
+#: would interleave with the progress bar); errors still show
+DASK_LOG_LEVEL = logging.ERROR
+#: seconds to wait for an existing scheduler to answer
+CONNECT_TIMEOUT_S = 30
+#: seconds between looks at the cluster's size while waiting for a task (a cluster that grows
+#: gets more tasks at once)
+POLL_S = 1.0
+#: seconds a LocalCluster gets to close (beyond that its worker processes are killed)
+CLOSE_TIMEOUT_S = 2.0
+
+
+def _call(fn: Callable[..., Any], args: tuple) -> tuple[bool, Any]:
+    """On a Dask worker: (True, fn(*args)), or (False, "Type: message" and traceback) if fn
+    raised; the same error text as ProcessExecutor's."""
+    try:
+        return True, fn(*args)
+    except Exception as exc:  # noqa: BLE001 - reported to the caller, which classifies it
+        return False, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+
+
+class DaskExecutor:
+    """Tasks on dask.distributed, with ProcessExecutor's contract (module docstring).
+
+    `scheduler=None` starts a LocalCluster when `run` first has tasks: `workers` processes
+    (default: the machine's cores, and never more than the tasks) of one thread each (Pyomo models
+    and pipelines.simulate's per-process models are not thread-safe), without the dashboard, on
+    127.0.0.1, closed on exit. The workers are spawned: fresh interpreters with the parent's
+    environment at that moment (so a caller that cleans LD_LIBRARY_PATH first, as run_batch does,
+    gives them the clean one), its working directory and sys.path (so `model` and `pipelines`
+    import from the same checkout). `scheduler="tcp://host:8786"` sends the tasks to that cluster
+    instead and never shuts it down; its workers need the same repository and environment.
+
+    Tasks are submitted no faster than the cluster has threads (so a task never waits in the
+    queue of a worker that another task kills) in the order given. A task whose worker dies is
+    resubmitted up to `crash_retries` times, then reported as crashed; an exception in fn is an
+    error, not retried; Ctrl-C cancels the tasks, closes a LocalCluster started here and
+    re-raises. `startup_s` is the time the cluster took to start (or to connect to).
+    """
+
+    def __init__(self, workers: int | None = None, scheduler: str | None = None,
+                 crash_retries: int = CRASH_RETRIES):
+        self.workers = workers
+        self.scheduler = scheduler
+        self.crash_retries = crash_retries
+        self.startup_s: float | None = None
+        self._cluster = None
+        self._client = None
+
+    def __enter__(self) -> "DaskExecutor":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _start(self, n_tasks: int) -> None:
+        if self._client is not None:
+            return
+        import dask
+        from distributed import Client, LocalCluster
+        t0 = time.perf_counter()
+        if self.scheduler:
+            self._client = Client(self.scheduler, set_as_default=False, timeout=CONNECT_TIMEOUT_S)
+        else:
+            n = max(1, min(self.workers or os.cpu_count() or 1, n_tasks))
+            with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                             host="127.0.0.1", dashboard_address=None,
+                                             silence_logs=DASK_LOG_LEVEL)
+                self._client = Client(self._cluster, set_as_default=False)
+            from pipelines.dask_worker import DetachFromTerminal
+            self._client.register_plugin(DetachFromTerminal())
+        self.startup_s = time.perf_counter() - t0
+
+    def close(self) -> None:
+        """Disconnect; shut down the LocalCluster if this executor started it (an existing
+        cluster keeps running)."""
+        client, cluster = self._client, self._cluster
+        self._client = self._cluster = None
+        if client is not None:
+            try:
+                client.close(timeout=CLOSE_TIMEOUT_S)
+            except Exception:  # noqa: BLE001 - closing anyway; the cluster below ends the workers
+                pass
+        if cluster is not None:
+            _close_local_cluster(cluster)
+
+    def _capacity(self) -> int:
+        """How many tasks the cluster can run at once now (its threads; at least one, so that
+        the work waits on a cluster whose workers have not joined yet)."""
+        return max(1, sum(self._client.nthreads().values()))
+
+    def run(self, fn: Callable[..., Any], tasks: dict[str, tuple]) -> Iterator[Outcome]:
+        if not tasks:
+            return
+        self._start(len(tasks))
+        finished = threading.Event()   # set whenever a task finishes
+        queue = deque(tasks)
+        attempts = {k: 0 for k in tasks}
+        running: dict = {}   # future -> task key
+        try:
+            while queue or running:
+                capacity = self._capacity()
+                while queue and len(running) < capacity:
+                    key = queue.popleft()
+                    attempts[key] += 1
+                    fut = self._client.submit(_call, fn, tasks[key], key=f"{key}-try{attempts[key]}",
+                                              pure=False)
+                    running[fut] = key
+                    fut.add_done_callback(lambda _: finished.set())
+                finished.wait(POLL_S)
+                finished.clear()
+                for fut in [f for f in running if f.done()]:
+                    key = running.pop(fut)
+                    outcome = self._collect(fut, key, attempts[key])
+                    fut.release()
+                    if outcome is None:          # its worker died: resubmit, first in line
+                        queue.appendleft(key)
+                    else:
+                        yield outcome
+        except BaseException:   # Ctrl-C, or the caller stopped iterating: nothing more will run
+            if running and self._client is not None:
+                try:
+                    self._client.cancel(list(running), force=True)
+                except Exception:  # noqa: BLE001 - the cluster may be gone already
+                    pass
+            if self._cluster is not None:
+                self.close()
+            raise
+
+    def _collect(self, fut, key: str, attempts: int) -> Outcome | None:
+        from distributed import KilledWorker
+        try:
+            returned, value = fut.result()
+        except KilledWorker as exc:
+            if attempts <= self.crash_retries:
+                return None
+            return Outcome(key, crashed=f"the Dask worker running it died ({exc}) (tried {attempts} times)",
+                           attempts=attempts)
+        except Exception as exc:  # noqa: BLE001 - e.g. fn or its value could not be (un)pickled
+            tb = "".join(traceback.format_tb(fut.traceback())) if fut.traceback() else ""
+            return Outcome(key, error=f"{type(exc).__name__}: {exc}\n{tb}", attempts=attempts)
+        if returned:
+            return Outcome(key, value=value, attempts=attempts)
+        return Outcome(key, error=value, attempts=attempts)
+
+
+def _close_local_cluster(cluster) -> None:
+    """Close a LocalCluster within CLOSE_TIMEOUT_S: its workers are asked to stop, and those
+    still running a task (a solve cannot be interrupted in its thread) are killed."""
+    try:
+        cluster.close(timeout=CLOSE_TIMEOUT_S)
+    except Exception:  # noqa: BLE001 - e.g. a timeout: kill what is left below
+        pass
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        proc = getattr(getattr(nanny, "process", None), "process", None)
+        pid = getattr(proc, "pid", None)
+        if pid:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+
+
+def add_scheduler_option(parser) -> None:
+    """The `--scheduler` option of the pipelines that run a batch (an argparse parser)."""
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="where the simulations run: a Dask scheduler's address (e.g. "
+                        "tcp://host:8786; README 'Running on a cluster'), or 'processes' for worker "
+                        "processes of our own (default: a Dask cluster on this machine, --jobs workers)")
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:
+    """The executor for a batch: a Dask LocalCluster of `workers` processes (default: the
+    machine's cores) started when there is work (`scheduler=None`), an existing Dask cluster
+    (`scheduler="tcp://host:8786"`), or today's ProcessExecutor (`scheduler="processes"`)."""
+    if scheduler == "processes":
+        return ProcessExecutor(workers or os.cpu_count() or 1, context=PROCESS_START_METHOD)
+    return DaskExecutor(workers, scheduler)

@@ -20,6 +20,7 @@ from typing import Callable, Sequence
 
 from pipelines import figures
 from pipelines.check_setup import main as check_setup
+from pipelines.executor import add_scheduler_option
 
 Stage = tuple[str, Callable[[argparse.Namespace], None]]
 
@@ -95,7 +96,8 @@ def _figures(args: argparse.Namespace) -> None:
 
 def _study(args: argparse.Namespace) -> None:
     from pipelines.study import run_study
-    args.study = run_study(args.processed, args.out, args.cache, args.jobs, args.only)
+    args.study = run_study(args.processed, args.out, args.cache, args.jobs, args.only,
+                           scheduler=args.scheduler)
     sims = args.study["sims"]
     print(f"  {len(sims)} simulations: {args.study['batch']['solved']} solved, "
           f"{args.study['batch']['cached']} from the cache, {(sims.status != 'optimal').sum()} failed")
@@ -156,6 +158,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=Path("data/simulations/cache"),
                     help="cached simulation results")
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    add_scheduler_option(ap)
     ap.add_argument("--only", nargs="*", default=None,
                     help="a subset of the batch: cyclist, condition, fibres, cost or task terms")
     ap.add_argument("--allow", action="append", default=[], metavar="CHECK",

@@ -15,6 +15,7 @@ import pandas as pd
 
 from pipelines.atomic import write_atomic, write_text_atomic
 from pipelines.batch import Job, run_batch, study_jobs
+from pipelines.executor import add_scheduler_option
 from pipelines.results_figures import RESULT_FIGURES
 from pipelines.statistics import anova_and_posthoc, markdown_table, ratio_table, simulations_table, table1
 
@@ -47,10 +48,11 @@ def select(jobs: list[Job], only: list[str] | None) -> list[Job]:
 
 
 def run_study(processed: Path, out: Path, cache: Path, workers: int | None = None,
-              only: list[str] | None = None, sensitivity: bool = True, progress: bool = True) -> dict:
+              only: list[str] | None = None, sensitivity: bool = True, progress: bool = True,
+              scheduler: str | None = None) -> dict:
     t0 = time.perf_counter()
     jobs = select(study_jobs(processed, sensitivity), only)
-    rows, batch_stats = run_batch(processed, cache, jobs, workers, progress)
+    rows, batch_stats = run_batch(processed, cache, jobs, workers, progress, scheduler=scheduler)
     by_id = {r["sim_id"]: r for r in rows}
     sims = simulations_table(rows, processed)
     write_atomic(out / "results" / "simulations.csv", lambda p: sims.to_csv(p, index=False, float_format="%.6g"))
@@ -95,11 +97,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("paper"))
     ap.add_argument("--cache", type=Path, default=Path("data/simulations/cache"))
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    add_scheduler_option(ap)
     ap.add_argument("--only", nargs="*", default=None, help="cyclist, condition, fibres, cost or task")
     ap.add_argument("--no-sensitivity", action="store_true")
     args = ap.parse_args(argv)
     try:
-        res = run_study(args.processed, args.out, args.cache, args.jobs, args.only, not args.no_sensitivity)
+        res = run_study(args.processed, args.out, args.cache, args.jobs, args.only, not args.no_sensitivity,
+                        scheduler=args.scheduler)
     except KeyboardInterrupt:
         print("interrupted: finished simulations stay cached", file=sys.stderr)
         return 130

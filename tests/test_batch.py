@@ -206,6 +206,7 @@ def job_with_pid(job, processed, key):
 
 if __name__ == "__main__":  # workers import this file (fresh processes): run the batch once
     processed, cache, pids = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
+    scheduler = None if sys.argv[4] == "dask" else sys.argv[4]
     os.environ["PIDS_DIR"] = str(pids)
     batch.run_job = job_with_pid
     jobs = [Job(f"j{i}", "pedalling", t, f, c) for i, (t, f, c) in enumerate(
@@ -213,7 +214,7 @@ if __name__ == "__main__":  # workers import this file (fresh processes): run th
          ("C01_140rpm_13Nm", "slow-fast", "act"), ("C01_80rpm_14Nm", "slow-fast", "act"),
          ("C02_60rpm_13Nm", "slow-fast", "act"), ("C03_60rpm_13Nm", "slow-fast", "act")])]
     try:
-        run_batch(processed, cache, jobs, workers=1, progress=False)
+        run_batch(processed, cache, jobs, workers=1, progress=False, scheduler=scheduler)
     except KeyboardInterrupt:
         print("interrupted", flush=True)
         sys.exit(130)
@@ -221,7 +222,8 @@ if __name__ == "__main__":  # workers import this file (fresh processes): run th
 '''
 
 
-def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp_path):
+@pytest.mark.parametrize("executor", ["dask", "processes"])
+def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp_path, executor):
     import os
     import signal
     import subprocess
@@ -236,8 +238,9 @@ def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp
     # the compiled route solves these in a tenth of a second
     env = dict(os.environ, PYTHONPATH=str(Path(batch.__file__).resolve().parents[1]),
                OCP_SOLVER_ROUTE="reference")
-    p = subprocess.Popen([sys.executable, str(script), str(lab / "processed"), str(cache), str(pids)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    p = subprocess.Popen([sys.executable, str(script), str(lab / "processed"), str(cache), str(pids), executor],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                         start_new_session=True)
     try:
         deadline = time.monotonic() + 300
         # wait for the first finished solve and for the second to be under way
@@ -247,7 +250,7 @@ def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp
         time.sleep(1.0)
         finished_before = {f.name for f in cache.glob("*.json")}
         t0 = time.monotonic()
-        p.send_signal(signal.SIGINT)
+        os.killpg(p.pid, signal.SIGINT)  # as Ctrl-C in a terminal: to the whole foreground group
         out, err = p.communicate(timeout=10)
         stopped_in = time.monotonic() - t0
     finally:
@@ -262,6 +265,7 @@ def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp
         r = json.loads(f.read_text())
         assert r["status"] == "optimal" and (cache / f"{f.stem}.csv").is_file()
     assert not list(cache.glob(".*")) and not list(cache.glob("*.crash.txt"))
+    assert not err.strip(), err                              # no traceback or log flood from the workers
     for pid in pids.iterdir():                                # no worker left running
         try:
             os.kill(int(pid.name), 0)

@@ -1,0 +1,242 @@
+"""The batch on Dask (pipelines.executor.DaskExecutor): the same results as worker processes of our
+own, on a LocalCluster and on an existing cluster reached with --scheduler; dead workers retried
+or reported; errors with their tracebacks; and a cache that two runs can write at once."""
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import pipelines.batch as batch
+from pipelines.batch import run_batch, study_jobs
+from pipelines.executor import DaskExecutor
+from pipelines.study import select
+
+REPO = Path(__file__).resolve().parents[1]
+TESTS = Path(__file__).resolve().parent
+#: the reduced batch: one cyclist, one condition, one fibre combination, both costs
+REDUCED = ["C01", "60rpm_13Nm", "slow-fast"]
+
+
+@pytest.fixture(scope="module")
+def lab(virtual_lab):
+    return virtual_lab[0]
+
+
+@pytest.fixture(scope="module")
+def by_processes(lab, tmp_path_factory):
+    """The reduced batch on worker processes of our own (today's executor): the reference."""
+    jobs = select(study_jobs(lab / "processed", sensitivity=False), REDUCED)
+    t0 = time.perf_counter()
+    rows, stats = run_batch(lab / "processed", tmp_path_factory.mktemp("cache_processes"), jobs, workers=2,
+                            progress=False, scheduler="processes")
+    assert stats["executor"] == "ProcessExecutor" and len(rows) == 2
+    print(f"processes: {time.perf_counter() - t0:.2f} s")
+    return {r["sim_id"]: r for r in rows}
+
+
+def _same_results(rows: dict, reference: dict) -> None:
+    assert set(rows) == set(reference)
+    for sim_id, r in rows.items():
+        assert r["status"] == reference[sim_id]["status"] == "optimal", sim_id
+        assert r["objective"] == pytest.approx(reference[sim_id]["objective"], rel=1e-9, abs=1e-12), sim_id
+        a, b = pd.read_csv(r["series_file"]), pd.read_csv(reference[sim_id]["series_file"])
+        assert list(a.columns) == list(b.columns)
+        assert abs(a.to_numpy() - b.to_numpy()).max() < 1e-9, sim_id
+
+
+def test_a_local_cluster_gives_the_results_of_worker_processes(lab, by_processes, tmp_path, monkeypatch):
+    # the parent's LD_LIBRARY_PATH lists a folder with a libcasadi (as after `import opensim`):
+    # the workers must start without it, and import `pipelines` from this checkout
+    foreign = tmp_path / "opensim-libs"
+    foreign.mkdir()
+    (foreign / "libcasadi.so.3.7").write_text("")
+    monkeypatch.setenv("LD_LIBRARY_PATH", f"{foreign}{os.pathsep}/opt/elsewhere/lib")
+    from dask_tasks import run_job_noting_environment
+    monkeypatch.setattr(batch, "run_job", run_job_noting_environment)
+    jobs = select(study_jobs(lab / "processed", sensitivity=False), REDUCED)
+    t0 = time.perf_counter()
+    rows, stats = run_batch(lab / "processed", tmp_path / "cache", jobs, workers=2, progress=False)
+    print(f"dask: {time.perf_counter() - t0:.2f} s, cluster started in {stats['startup_s']:.2f} s")
+    assert stats["executor"] == "DaskExecutor" and stats["outcomes"] == {"solved": 2}
+    by = {r["sim_id"]: r for r in rows}
+    _same_results(by, by_processes)
+    for r in rows:
+        assert r["worker_pid"] != os.getpid()
+        assert r["worker_ld_library_path"] == "/opt/elsewhere/lib"
+        assert Path(r["worker_pipelines"]).resolve().is_relative_to(REPO)
+        assert r["worker_attempts"] == 1
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """End a process we started, and its children (its own session)."""
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(5)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait(5)
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A Dask scheduler and one worker (one process, one thread), started here as an external
+    cluster would be (README, "Running on a cluster"); ended at the end, even after a failure.
+    Yields (address, the worker command's process)."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    # the scheduler gives up on a task after its first worker death: DaskExecutor retries
+    env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0",
+               PYTHONPATH=os.pathsep.join([str(REPO), str(TESTS)]))
+    log = open(tmp_path / "cluster.log", "w")
+    procs = []
+    try:
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
+             "--no-dashboard"], env=env, cwd=REPO, stdout=log, stderr=log, start_new_session=True))
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "1",
+             "--no-dashboard", "--local-directory", str(tmp_path / "worker")],
+            env=env, cwd=REPO, stdout=log, stderr=log, start_new_session=True))
+        from distributed import Client
+        with Client(address, timeout=30, set_as_default=False) as c:
+            c.wait_for_workers(1, timeout=60)
+        yield address, procs[1]
+    finally:
+        for p in reversed(procs):
+            _stop(p)
+        log.close()
+
+
+def _children(pid: int) -> set[int]:
+    """Process ids of the descendants of `pid` (from /proc)."""
+    kids = set()
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            ppid = int(next(line for line in status.read_text().splitlines() if line.startswith("PPid:")).split()[1])
+        except (OSError, StopIteration, ValueError):
+            continue
+        if ppid == pid:
+            kids.add(int(status.parent.name))
+    return kids | {g for k in kids for g in _children(k)}
+
+
+def test_the_same_batch_on_an_existing_cluster_through_scheduler(lab, by_processes, cluster, tmp_path,
+                                                                 monkeypatch):
+    from dask_tasks import run_job_noting_environment
+    from pipelines.study import main
+    address, worker = cluster
+    monkeypatch.setattr(batch, "run_job", run_job_noting_environment)
+    cache = tmp_path / "cache"
+    rc = main(["--processed", str(lab / "processed"), "--out", str(tmp_path / "paper"), "--cache", str(cache),
+               "--scheduler", address, "--only", *REDUCED, "--no-sensitivity"])
+    assert rc in (0, 1)  # 1 only if a figure needs conditions the reduced batch lacks
+    sims = pd.read_csv(tmp_path / "paper" / "results" / "simulations.csv")
+    assert len(sims) == 2 and (sims.status == "optimal").all()
+    rows = {}
+    for f in cache.glob("*.json"):
+        r = json.loads(f.read_text())
+        rows[r["sim_id"]] = r | {"series_file": str(f.with_suffix(".csv"))}
+    _same_results(rows, by_processes)
+    # solved by the worker the test started, which is still up: the cluster is not ours to close
+    assert {r["worker_pid"] for r in rows.values()} <= _children(worker.pid)
+    assert worker.poll() is None
+    from distributed import Client
+    with Client(address, timeout=10, set_as_default=False) as c:
+        assert len(c.nthreads()) == 1
+
+
+def test_dead_workers_and_errors_on_a_local_cluster(tmp_path):
+    from dask_tasks import square_or_die
+    tasks = {f"t{x}": (x, str(tmp_path)) for x in (1, 13, 2, -1, 3, 7, 4)}
+    with DaskExecutor(workers=2) as ex:
+        out = {}
+        for o in ex.run(square_or_die, tasks):
+            assert o.key not in out  # one outcome per task
+            out[o.key] = o
+        assert ex.startup_s is not None and ex.startup_s < 30
+    assert set(out) == set(tasks)
+    for x in (1, 2, 3, 4):
+        assert out[f"t{x}"].value == x * x and out[f"t{x}"].attempts == 1 and out[f"t{x}"].returned
+    assert out["t13"].value == 169 and out["t13"].attempts == 2            # killed once, retried
+    assert out["t-1"].crashed and out["t-1"].attempts == 2                 # killed every time
+    assert "tried 2 times" in out["t-1"].crashed and not out["t-1"].returned
+    err = out["t7"].error                                                  # raised: not retried
+    assert err.startswith("RuntimeError: seven is not allowed") and out["t7"].attempts == 1
+    assert "Traceback (most recent call last)" in err and "in square_or_die" in err
+
+
+def test_an_existing_cluster_retries_a_dead_worker_and_stays_up(cluster, tmp_path):
+    from dask_tasks import square_or_die
+    address, worker = cluster
+    tasks = {f"t{x}": (x, str(tmp_path)) for x in (13, 5)}
+    with DaskExecutor(scheduler=address) as ex:
+        out = {o.key: o for o in ex.run(square_or_die, tasks)}
+    assert out["t13"].value == 169 and out["t13"].attempts == 2
+    assert out["t5"].value == 25
+    assert worker.poll() is None  # its nanny restarted the worker; nobody shut the cluster down
+
+
+def test_two_runs_writing_one_key_leave_a_whole_pair(lab, tmp_path):
+    """Two processes run the same (constructed) job on one cache folder at once; the second
+    starts while the first is writing. Neither fails, neither removes the other's files, the
+    key is written once, and a reader never sees one run's JSON beside the other's series."""
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), str(TESTS)]), RACE_HOLD_S="0.5")
+    cmd = [sys.executable, str(TESTS / "dask_tasks.py"), str(lab / "processed"), str(cache)]
+    seen, torn, stop = [], [], threading.Event()
+
+    def read():
+        while not stop.is_set():
+            for f in cache.glob("*.json"):
+                meta = json.loads(f.read_text())          # whole JSON, or this raises
+                series = pd.read_csv(f.with_suffix(".csv"))
+                seen.append(meta["writer"])
+                if set(series.writer) != {meta["writer"]}:
+                    torn.append((meta["writer"], set(series.writer)))
+            time.sleep(0.002)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    first = subprocess.Popen(cmd + ["first"], env=dict(env, RACE_WRITER="first"), stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    second = subprocess.Popen(cmd + ["second"], env=dict(env, RACE_WRITER="second"), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        out1, err1 = first.communicate(timeout=120)
+        out2, err2 = second.communicate(timeout=120)
+    finally:
+        stop.set()
+        reader.join(5)
+        for p in (first, second):
+            if p.poll() is None:
+                p.kill()
+    assert first.returncode == 0, err1
+    assert second.returncode == 0, err2
+    r1, r2 = json.loads(out1.splitlines()[-1]), json.loads(out2.splitlines()[-1])
+    assert r1["solved"] == r2["solved"] == 1      # both computed it: the second started before it was cached
+    # one result, written by the first run; the second run reports that one
+    assert r1["rows"][0]["writer"] == r2["rows"][0]["writer"] == "first"
+    (json_file,) = cache.glob("*.json")
+    assert set(pd.read_csv(json_file.with_suffix(".csv")).writer) == {"first"}
+    assert seen and not torn, torn
+    assert not list(cache.glob(".*"))             # no temporary file left behind
