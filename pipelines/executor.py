@@ -42,7 +42,7 @@ TERMINATE_GRACE_S = 0.5
 #: of the parent. A parent that has imported opensim (the OpenSim route, the muscle-path fit)
 #: holds OpenSim's libcasadi, which clashes with casadi's, and forked workers would inherit it and
 #: lose the compiled route (model.solver.compiled_route_error). Workers are persistent, so each
-#: pays its imports once. (Dask's workers are spawned: fresh interpreters too.)
+#: pays its imports once.
 PROCESS_START_METHOD = "forkserver"
 
 
@@ -198,9 +198,19 @@ class ProcessExecutor:
 #: first worker death (allowed-failures 0) and DaskExecutor resubmits it itself, so that retries
 #: and the attempts it reports mean the same as ProcessExecutor's; worker-saturation 1.0 sends a
 #: worker no more tasks than it has threads (a task queued on a worker that dies would be blamed
-#: for that death too); the memory monitor's pause and kill stay Dask's defaults.
+#: for that death too); the workers' statistical profiler is off (sampling the deep stacks of a
+#: Pyomo build every 10 ms made the solves 40 % slower: the --only C01 batch's tasks took 34 s
+#: of worker time with it, 24.5 s on ProcessExecutor). The nannies keep this configuration for
+#: the workers they restart. The workers are spawned (Dask's default): fresh interpreters, which
+#: import distributed and the parent's main module (multiprocessing does that for its children)
+#: before they join. The nannies set no environment variables before they start a worker (Dask's default sets
+#: OMP_NUM_THREADS=1 and a malloc trim threshold, and in the parent's own os.environ too, where
+#: later subprocesses such as the benchmark would inherit them): the workers run as
+#: ProcessExecutor's do. The memory monitor's pause and kill stay Dask's defaults.
 LOCAL_CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 0,
                         "distributed.scheduler.worker-saturation": 1.0,
+                        "distributed.worker.profile.enabled": False,
+                        "distributed.nanny.pre-spawn-environ": {},
                         "distributed.worker.daemon": True}
 #: Dask's own log messages shown on a normal run (its INFO lines and the warnings of a busy worker
 #: would interleave with the progress bar); errors still show
@@ -268,8 +278,11 @@ class DaskExecutor:
         else:
             n = max(1, min(self.workers or os.cpu_count() or 1, n_tasks))
             with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                # no dashboard; the scheduler's HTTP server (health checks) on a free port, not on
+                # 8787, which another cluster on this machine may hold (Dask warns then)
                 self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                             host="127.0.0.1", dashboard_address=None,
+                                             host="127.0.0.1", dashboard_address=":0",
+                                             scheduler_kwargs={"dashboard": False},
                                              silence_logs=DASK_LOG_LEVEL)
                 self._client = Client(self._cluster, set_as_default=False)
             from pipelines.dask_worker import DetachFromTerminal
@@ -372,6 +385,15 @@ def add_scheduler_option(parser) -> None:
                         help="where the simulations run: a Dask scheduler's address (e.g. "
                         "tcp://host:8786; README 'Running on a cluster'), or 'processes' for worker "
                         "processes of our own (default: a Dask cluster on this machine, --jobs workers)")
+
+
+def executor_note(stats: dict) -> str:
+    """How a batch ran, for its summary line: e.g. "; on DaskExecutor, up in 1.2 s" (run_batch's
+    stats; nothing if everything came from the cache)."""
+    if not stats.get("executor"):
+        return ""
+    up = stats.get("startup_s")
+    return f"; on {stats['executor']}" + (f", up in {up:.1f} s" if up is not None else "")
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:

@@ -20,7 +20,7 @@ from typing import Callable, Sequence
 
 from pipelines import figures
 from pipelines.check_setup import main as check_setup
-from pipelines.executor import add_scheduler_option
+from pipelines.executor import add_scheduler_option, executor_note
 
 Stage = tuple[str, Callable[[argparse.Namespace], None]]
 
@@ -100,7 +100,8 @@ def _study(args: argparse.Namespace) -> None:
                            scheduler=args.scheduler)
     sims = args.study["sims"]
     print(f"  {len(sims)} simulations: {args.study['batch']['solved']} solved, "
-          f"{args.study['batch']['cached']} from the cache, {(sims.status != 'optimal').sum()} failed")
+          f"{args.study['batch']['cached']} from the cache, {(sims.status != 'optimal').sum()} failed"
+          f"{executor_note(args.study['batch'])}")
     for r in sims[sims.status == "error"].itertuples():  # tracebacks: paper/REPORT.md
         print(f"  error in {r.sim_id}: {r.message}")
     for name, why in args.study["failed_figures"].items():

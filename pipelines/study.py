@@ -15,7 +15,7 @@ import pandas as pd
 
 from pipelines.atomic import write_atomic, write_text_atomic
 from pipelines.batch import Job, run_batch, study_jobs
-from pipelines.executor import add_scheduler_option
+from pipelines.executor import add_scheduler_option, executor_note
 from pipelines.results_figures import RESULT_FIGURES
 from pipelines.statistics import anova_and_posthoc, markdown_table, ratio_table, simulations_table, table1
 
@@ -109,7 +109,7 @@ def main(argv=None) -> int:
         return 130
     sims = res["sims"]
     print(f"{len(sims)} simulations ({res['batch']['solved']} solved, {res['batch']['cached']} from the cache), "
-          f"{(sims.status != 'optimal').sum()} failed")
+          f"{(sims.status != 'optimal').sum()} failed{executor_note(res['batch'])}")
     return 0 if (sims.status == "optimal").all() and not res["failed_figures"] else 1
 
 
