@@ -194,19 +194,19 @@ class ProcessExecutor:
 
 # --- Dask ----------------------------------------------------------------------------------------
 
-#: Dask settings of a LocalCluster this module starts. The scheduler gives up on a task after its
-#: first worker death (allowed-failures 0) and DaskExecutor resubmits it itself, so that retries
-#: and the attempts it reports mean the same as ProcessExecutor's; worker-saturation 1.0 sends a
-#: worker no more tasks than it has threads (a task queued on a worker that dies would be blamed
-#: for that death too); the workers' statistical profiler is off (sampling the deep stacks of a
-#: Pyomo build every 10 ms made the solves 40 % slower: the --only C01 batch's tasks took 34 s
-#: of worker time with it, 24.5 s on ProcessExecutor). The nannies keep this configuration for
-#: the workers they restart. The workers are spawned (Dask's default): fresh interpreters, which
-#: import distributed and the parent's main module (multiprocessing does that for its children)
-#: before they join. The nannies set no environment variables before they start a worker (Dask's default sets
-#: OMP_NUM_THREADS=1 and a malloc trim threshold, and in the parent's own os.environ too, where
-#: later subprocesses such as the benchmark would inherit them): the workers run as
-#: ProcessExecutor's do. The memory monitor's pause and kill stay Dask's defaults.
+#: Dask settings of a LocalCluster this module starts:
+#: - allowed-failures 0: the scheduler gives up on a task after its first worker death and
+#:   DaskExecutor resubmits it itself, so retries and attempts mean what ProcessExecutor's do;
+#: - worker-saturation 1.0: a worker gets no more tasks than it has threads (a task queued on a
+#:   worker that dies would be blamed for that death too);
+#: - the workers' statistical profiler off: it samples the task's stack every 10 ms (eight warm
+#:   solves of C01 took 1.9-2.1 s of CPU with it, 1.5-1.7 s without, one worker, here);
+#: - no pre-spawn environment: Dask's default sets OMP_NUM_THREADS=1 and a malloc trim threshold,
+#:   also in the parent's own os.environ, where later subprocesses (the benchmark) would inherit
+#:   them; the workers run as ProcessExecutor's do.
+#: The nannies keep these for the workers they restart. The workers are spawned (Dask's default):
+#: fresh interpreters, which import distributed and the parent's main module (multiprocessing
+#: does that for its children) before they join. The memory monitor stays Dask's default.
 LOCAL_CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 0,
                         "distributed.scheduler.worker-saturation": 1.0,
                         "distributed.worker.profile.enabled": False,
@@ -231,6 +231,10 @@ def _call(fn: Callable[..., Any], args: tuple) -> tuple[bool, Any]:
         return True, fn(*args)
     except Exception as exc:  # noqa: BLE001 - reported to the caller, which classifies it
         return False, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+
+
+class SchedulerUnreachable(ConnectionError):
+    """--scheduler names an address where no Dask scheduler answers."""
 
 
 class DaskExecutor:
@@ -274,7 +278,13 @@ class DaskExecutor:
         from distributed import Client, LocalCluster
         t0 = time.perf_counter()
         if self.scheduler:
-            self._client = Client(self.scheduler, set_as_default=False, timeout=CONNECT_TIMEOUT_S)
+            try:
+                self._client = Client(self.scheduler, set_as_default=False, timeout=CONNECT_TIMEOUT_S)
+            except OSError as exc:
+                raise SchedulerUnreachable(
+                    f"no Dask scheduler answered at {self.scheduler} ({exc}): start one (README, "
+                    "'Running on a cluster'), check the address, or leave out --scheduler to run "
+                    "on this machine") from exc
         else:
             n = max(1, min(self.workers or os.cpu_count() or 1, n_tasks))
             with dask.config.set(LOCAL_CLUSTER_CONFIG):

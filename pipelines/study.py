@@ -15,7 +15,7 @@ import pandas as pd
 
 from pipelines.atomic import write_atomic, write_text_atomic
 from pipelines.batch import Job, run_batch, study_jobs
-from pipelines.executor import add_scheduler_option, executor_note
+from pipelines.executor import SchedulerUnreachable, add_scheduler_option, executor_note
 from pipelines.results_figures import RESULT_FIGURES
 from pipelines.statistics import anova_and_posthoc, markdown_table, ratio_table, simulations_table, table1
 
@@ -107,6 +107,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted: finished simulations stay cached", file=sys.stderr)
         return 130
+    except SchedulerUnreachable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     sims = res["sims"]
     print(f"{len(sims)} simulations ({res['batch']['solved']} solved, {res['batch']['cached']} from the cache), "
           f"{(sims.status != 'optimal').sum()} failed{executor_note(res['batch'])}")

@@ -64,8 +64,11 @@ def test_a_local_cluster_gives_the_results_of_worker_processes(lab, by_processes
     monkeypatch.setattr(batch, "run_job", run_job_noting_environment)
     jobs = select(study_jobs(lab / "processed", sensitivity=False), REDUCED)
     t0 = time.perf_counter()
+    env_before = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_")}
     rows, stats = run_batch(lab / "processed", tmp_path / "cache", jobs, workers=2, progress=False)
     print(f"dask: {time.perf_counter() - t0:.2f} s, cluster started in {stats['startup_s']:.2f} s")
+    # Dask's nannies set nothing in this process's environment (later subprocesses inherit it)
+    assert {k: os.environ.get(k) for k in env_before} == env_before
     assert stats["executor"] == "DaskExecutor" and stats["outcomes"] == {"solved": 2}
     by = {r["sim_id"]: r for r in rows}
     _same_results(by, by_processes)
@@ -240,3 +243,15 @@ def test_two_runs_writing_one_key_leave_a_whole_pair(lab, tmp_path):
     assert set(pd.read_csv(json_file.with_suffix(".csv")).writer) == {"first"}
     assert seen and not torn, torn
     assert not list(cache.glob(".*"))             # no temporary file left behind
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(lab, tmp_path, monkeypatch, capsys):
+    import pipelines.executor as executor
+    from pipelines.study import main
+    monkeypatch.setattr(executor, "CONNECT_TIMEOUT_S", 1)
+    address = f"tcp://127.0.0.1:{_free_port()}"   # nothing listens there
+    rc = main(["--processed", str(lab / "processed"), "--out", str(tmp_path / "paper"), "--cache",
+               str(tmp_path / "cache"), "--scheduler", address, "--only", *REDUCED, "--no-sensitivity"])
+    err = capsys.readouterr().err
+    assert rc == 2 and f"no Dask scheduler answered at {address}" in err and "Running on a cluster" in err
+    assert not list((tmp_path / "cache").glob("*.json"))
