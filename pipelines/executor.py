@@ -28,6 +28,7 @@ import signal
 import threading
 import time
 import traceback
+import uuid
 from collections import deque
 from dataclasses import dataclass
 from multiprocessing.connection import wait
@@ -322,6 +323,9 @@ class DaskExecutor:
             return
         self._start(len(tasks))
         finished = threading.Event()   # set whenever a task finishes
+        # Dask keys of this run's tasks: another run sending the same task to the same cluster
+        # must get a task of its own (a key is one task there, which either run could cancel)
+        run_id = uuid.uuid4().hex[:8]
         queue = deque(tasks)
         attempts = {k: 0 for k in tasks}
         running: dict = {}   # future -> task key
@@ -331,8 +335,8 @@ class DaskExecutor:
                 while queue and len(running) < capacity:
                     key = queue.popleft()
                     attempts[key] += 1
-                    fut = self._client.submit(_call, fn, tasks[key], key=f"{key}-try{attempts[key]}",
-                                              pure=False)
+                    fut = self._client.submit(_call, fn, tasks[key], pure=False,
+                                              key=f"{key}-{run_id}-try{attempts[key]}")
                     running[fut] = key
                     fut.add_done_callback(lambda _: finished.set())
                 finished.wait(POLL_S)
@@ -356,6 +360,8 @@ class DaskExecutor:
             raise
 
     def _collect(self, fut, key: str, attempts: int) -> Outcome | None:
+        from concurrent.futures import CancelledError
+
         from distributed import KilledWorker
         try:
             returned, value = fut.result()
@@ -363,6 +369,9 @@ class DaskExecutor:
             if attempts <= self.crash_retries:
                 return None
             return Outcome(key, crashed=f"the Dask worker running it died ({exc}) (tried {attempts} times)",
+                           attempts=attempts)
+        except CancelledError as exc:  # not by this run (it stops waiting first): the cluster's doing
+            return Outcome(key, crashed=f"cancelled on the Dask cluster ({type(exc).__name__}: {exc})",
                            attempts=attempts)
         except Exception as exc:  # noqa: BLE001 - e.g. fn or its value could not be (un)pickled
             tb = "".join(traceback.format_tb(fut.traceback())) if fut.traceback() else ""
