@@ -3,7 +3,6 @@ own, on a LocalCluster and on an existing cluster reached with --scheduler; dead
 or reported; errors with their tracebacks; and a cache that two runs can write at once."""
 import json
 import os
-import shutil
 import signal
 import socket
 import subprocess
