@@ -54,6 +54,14 @@ M = [
  ("ratio-swap-end-to-end", "pipelines/statistics.py", 'd["ratio"] = slow / fast', 'd["ratio"] = fast / slow', ["tests/test_batch.py::test_reduced_reproduction_end_to_end"]),
  ("muscle-torque-sign-torque-tests", "model/ocp.py", "m.tau_mus = pyo.Expression(m.J_, m.t, rule=lambda m, j, t: sum(",
      "m.tau_mus = pyo.Expression(m.J_, m.t, rule=lambda m, j, t: -sum(", [PHYS + "::test_muscle_ankle_torque_equals_inverse_dynamics_of_the_simulated_motion"]),
+ ("cache-temp-files-cleaned-beside-another-run", "pipelines/batch.py", "        yield alone\n", "        yield True\n",
+     ["tests/test_dask.py::test_two_runs_writing_one_key_leave_a_whole_pair"]),
+ ("cache-key-written-twice", "pipelines/batch.py", '            if not (cache / f"{key}.json").is_file():\n', "            if True:\n",
+     ["tests/test_dask.py::test_two_runs_writing_one_key_leave_a_whole_pair"]),
+ ("dask-workers-get-ctrl-c", "pipelines/dask_worker.py", "            os.setpgrp()\n            signal.signal(signal.SIGINT, signal.SIG_IGN)\n", "            pass\n",
+     ["tests/test_batch.py::test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves[dask]"]),
+ ("dask-crash-not-retried", "pipelines/executor.py", "            if attempts <= self.crash_retries:\n                return None\n            return Outcome(key, crashed=f\"the Dask", "            return Outcome(key, crashed=f\"the Dask",
+     ["tests/test_dask.py::test_dead_workers_and_errors_on_a_local_cluster"]),
 ]
 
 def run(name, path, old, new, tests):
