@@ -21,6 +21,7 @@ from typing import Callable, Sequence
 
 from pipelines.side_jobs import SideJobError, SideJobs
 from pipelines.stage_cache import Stage, stamp_path
+from pipelines.executor import add_scheduler_option, executor_note
 
 StageFn = tuple[str, Callable[[argparse.Namespace], None]]
 #: the stage modules a stage runs (what they import is found by pipelines.stage_cache)
@@ -256,13 +257,14 @@ def _study(args: argparse.Namespace) -> None:
     simulations.csv, the results' time series, the processed trials and their code are unchanged."""
     from pipelines.study import run_simulations
     try:
-        sims, rows, batch, scaling = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only)
+        sims, rows, batch, scaling = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only,
+                                                     scheduler=args.scheduler)
     finally:  # drawn beside the batch
         _collect(args, "virtual lab")
         _collect(args, "fig3")
     by_id = {r["sim_id"]: r for r in rows}
     print(f"  {len(sims)} simulations: {batch['solved']} solved, "
-          f"{batch['cached']} from the cache, {(sims.status != 'optimal').sum()} failed")
+          f"{batch['cached']} from the cache, {(sims.status != 'optimal').sum()} failed{executor_note(batch)}")
     for r in sims[sims.status == "error"].itertuples():  # tracebacks: paper/REPORT.md
         print(f"  error in {r.sim_id}: {r.message}")
     if (sims.status != "optimal").any():
@@ -372,6 +374,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=Path("data/simulations/cache"),
                     help="cached simulation results")
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    add_scheduler_option(ap)
     ap.add_argument("--only", nargs="*", default=None,
                     help="a subset of the batch: cyclist, condition, fibres, cost or task terms")
     ap.add_argument("--allow", action="append", default=[], metavar="CHECK",

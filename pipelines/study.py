@@ -17,6 +17,7 @@ import pandas as pd
 from model.defaults import DEFAULT_SETTINGS, REFERENCE_SIMULATION, ModelSettings
 from pipelines.atomic import write_atomic, write_text_atomic
 from pipelines.batch import Job, run_batch, study_jobs
+from pipelines.executor import SchedulerUnreachable, add_scheduler_option, executor_note, make_executor
 from pipelines.statistics import simulations_table
 
 
@@ -112,14 +113,18 @@ def scaled_study_settings(processed: Path, cache: Path, settings: ModelSettings 
 def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None = None,
                     only: list[str] | None = None, sensitivity: bool = True,
                     progress: bool = True, settings: ModelSettings = DEFAULT_SETTINGS,
-                    ) -> tuple[pd.DataFrame, list[dict], dict, dict]:
+                    scheduler: str | None = None) -> tuple[pd.DataFrame, list[dict], dict, dict]:
     """The scaling rule from its reference simulation first (`scaled_study_settings`), then the
     batch with those constants (solved or from the cache) and paper/results/simulations.csv,
     rewritten only when its content changed. Returns (simulations table, result rows, batch
-    stats, the scaling rule as applied: its report entries and "settings")."""
-    settings, scaling = scaled_study_settings(processed, cache, settings, workers, progress)
-    jobs = select(study_jobs(processed, sensitivity, settings=settings), only)
-    rows, batch_stats = run_batch(processed, cache, jobs, workers, progress)
+    stats, the scaling rule as applied: its report entries and "settings"). `scheduler`: as
+    pipelines.executor.make_executor (None: a Dask LocalCluster)."""
+    # one executor for the reference and the batch: a LocalCluster starts once (only if either
+    # has work) and grows to `workers` for the batch
+    with make_executor(workers, scheduler) as ex:
+        settings, scaling = scaled_study_settings(processed, cache, settings, workers, progress, executor=ex)
+        jobs = select(study_jobs(processed, sensitivity, settings=settings), only)
+        rows, batch_stats = run_batch(processed, cache, jobs, workers, progress, executor=ex)
     sims = simulations_table(rows, processed)
     csv = out / "results" / "simulations.csv"
     text = sims.to_csv(index=False, float_format="%.6g")
@@ -177,11 +182,11 @@ def study_figures(sims: pd.DataFrame, by_id: dict, processed: Path, out: Path,
 
 def run_study(processed: Path, out: Path, cache: Path, workers: int | None = None,
               only: list[str] | None = None, sensitivity: bool = True, progress: bool = True,
-              settings: ModelSettings = DEFAULT_SETTINGS) -> dict:
+              settings: ModelSettings = DEFAULT_SETTINGS, scheduler: str | None = None) -> dict:
     """The scaling rule, the batch with its constants (`run_simulations`), its tables and figures."""
     t0 = time.perf_counter()
     sims, rows, batch_stats, scaling = run_simulations(processed, out, cache, workers, only, sensitivity,
-                                                       progress, settings)
+                                                       progress, settings, scheduler)
     by_id = {r["sim_id"]: r for r in rows}
     t_batch = time.perf_counter()
     tables = study_statistics(sims, out)
@@ -200,19 +205,24 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("paper"))
     ap.add_argument("--cache", type=Path, default=Path("data/simulations/cache"))
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    add_scheduler_option(ap)
     ap.add_argument("--only", nargs="*", default=None, help="cyclist, condition, fibres, cost or task")
     ap.add_argument("--no-sensitivity", action="store_true")
     args = ap.parse_args(argv)
     try:
-        res = run_study(args.processed, args.out, args.cache, args.jobs, args.only, not args.no_sensitivity)
+        res = run_study(args.processed, args.out, args.cache, args.jobs, args.only, not args.no_sensitivity,
+                        scheduler=args.scheduler)
     except KeyboardInterrupt:
         print("interrupted: finished simulations stay cached", file=sys.stderr)
         return 130
+    except SchedulerUnreachable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     sims = res["sims"]
     sc = res["scaling"]
     print(f"scaling rule: s_meta = {sc['s_meta']:.6g}, s_act = {sc['s_act']:g} from {sc['note']}")
     print(f"{len(sims)} simulations ({res['batch']['solved']} solved, {res['batch']['cached']} from the cache), "
-          f"{(sims.status != 'optimal').sum()} failed")
+          f"{(sims.status != 'optimal').sum()} failed{executor_note(res['batch'])}")
     return 0 if (sims.status == "optimal").all() and not res["failed_figures"] else 1
 
 

@@ -63,6 +63,14 @@ M = [
  ("reuse-forgets-its-problems", "pipelines/reproduce.py", '    args.problems += record.get("problems", [])', '    pass', ["tests/test_stage_cache.py::test_a_reused_processing_stage_reports_its_failed_trials"]),
  ("setup-stamp-ignores-pynumero", "pipelines/check_setup.py", 'parts += [str(pyomo_config_dir()), _stat(lib), ctypes.util.find_library("amplsolver")]',
      'parts += [ctypes.util.find_library("amplsolver")]', ["tests/test_stage_cache.py::test_a_piece_missing_after_a_passed_check_is_named"]),
+ ("cache-temp-files-cleaned-beside-another-run", "pipelines/batch.py", "        yield alone\n", "        yield True\n",
+     ["tests/test_dask.py::test_two_runs_writing_one_key_leave_a_whole_pair"]),
+ ("cache-key-written-twice", "pipelines/batch.py", '            if not (cache / f"{key}.json").is_file():\n', "            if True:\n",
+     ["tests/test_dask.py::test_two_runs_writing_one_key_leave_a_whole_pair"]),
+ ("dask-workers-get-ctrl-c", "pipelines/dask_worker.py", "            os.setpgrp()\n            signal.signal(signal.SIGINT, signal.SIG_IGN)\n", "            pass\n",
+     ["tests/test_batch.py::test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves[dask]"]),
+ ("dask-crash-not-retried", "pipelines/executor.py", "            if attempts <= self.crash_retries:\n                return None\n            return Outcome(key, crashed=f\"the Dask", "            return Outcome(key, crashed=f\"the Dask",
+     ["tests/test_dask.py::test_dead_workers_and_errors_on_a_local_cluster"]),
 ]
 
 def run(name, path, old, new, tests):
