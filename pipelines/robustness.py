@@ -342,7 +342,7 @@ def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, f
     """Every sweep named (default: all), through one executor (`make_executor(workers,
     scheduler)` unless given); writes the outputs. Returns {"table", "runs", "paths"}."""
     import os
-    from pipelines.executor import make_executor
+    from pipelines.executor import SchedulerUnreachable, make_executor
     from pipelines.machine import machine_description
     names = factors or all_factors()
     if quick:
@@ -354,7 +354,7 @@ def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, f
         for f in names:
             try:
                 table, run = run_factor(f, processed, cache, inputs_root, ex, workers, quick, progress)
-            except KeyboardInterrupt:
+            except (KeyboardInterrupt, SchedulerUnreachable):  # every sweep would fail alike
                 raise
             except Exception as exc:  # noqa: BLE001 - one sweep that cannot run does not cost the others
                 failed[f] = f"{type(exc).__name__}: {exc}"
@@ -368,7 +368,7 @@ def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, f
     note = input_factors()[3]
     notes = ([note] if note else []) + [f"the sweep {f} could not run: {why}" for f, why in failed.items()]
     runs = {"sweeps": sweeps, "wall_s": time.perf_counter() - t0, "workers": workers,
-            "scheduler": scheduler or "processes", "machine": machine_description(), "quick": quick,
+            "scheduler": scheduler or "a Dask LocalCluster on this machine", "machine": machine_description(), "quick": quick,
             "notes": notes, "failed_sweeps": failed, "computed_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
     if not tables:
         raise RuntimeError("no sweep could run: " + "; ".join(notes))
@@ -386,7 +386,8 @@ def main(argv=None) -> int:
     ap.add_argument("--inputs", type=Path, default=Path("data/robustness_inputs"),
                     help="where the input variants are recorded and processed")
     ap.add_argument("--jobs", type=int, default=None, help="workers (default: all cores)")
-    ap.add_argument("--scheduler", default=None, help="executor: 'processes', or a Dask scheduler's address")
+    from pipelines.executor import add_scheduler_option
+    add_scheduler_option(ap)
     ap.add_argument("--factors", nargs="*", default=None, help=f"a subset of the sweeps (default all)")
     ap.add_argument("--quick", action="store_true",
                     help="a reduced sweep for testing: two values of one factor, one cyclist, one condition")
@@ -406,6 +407,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted: finished simulations stay cached", file=sys.stderr)
         return 130
+    except ConnectionError as exc:  # pipelines.executor.SchedulerUnreachable: --scheduler is wrong
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     for n in res["runs"]["notes"]:
         print(f"note: {n}")
     for p in res["paths"]:
