@@ -8,33 +8,18 @@ float for scalar input or an array for array input.
 """
 from __future__ import annotations
 
-import sys
 from typing import Any, Callable
 
 import numpy as np
+import pyomo.environ as pyo
+from pyomo.core.expr.numvalue import NumericValue
 
 Number = Any  # float | np.ndarray | Pyomo expression: the curves accept all three
 
 
 def is_symbolic(*args: Any) -> bool:
-    """True when any argument is a Pyomo component or expression. Pyomo is not imported here
-    (it costs 0.3 s, and numpy-only callers such as the figures and the processing never need
-    it): until something else has imported it, no argument can be a Pyomo object."""
-    numvalue = sys.modules.get("pyomo.core.expr.numvalue")
-    return numvalue is not None and any(isinstance(a, numvalue.NumericValue) for a in args)
-
-
-class _LazyPyomo:
-    """`pyomo.environ`, imported at the first symbolic call."""
-
-    def __getattr__(self, name: str) -> Any:  # only for names not yet looked up
-        import pyomo.environ
-        value = getattr(pyomo.environ, name)
-        setattr(self, name, value)
-        return value
-
-
-pyo = _LazyPyomo()
+    """True when any argument is a Pyomo component or expression."""
+    return any(isinstance(a, NumericValue) for a in args)
 
 
 def _num(x: Any) -> Any:
