@@ -31,9 +31,22 @@ def lab(virtual_lab):
 
 
 @pytest.fixture(scope="module")
-def by_processes(lab, tmp_path_factory):
+def study_settings(lab, tmp_path_factory):
+    """The study's constants (the scaling rule applied, as `pipelines.study` does), so that the
+    study run through --scheduler can be compared with the batches below."""
+    from pipelines.executor import make_executor
+    from pipelines.study import scaled_study_settings
+    with make_executor(1, "processes") as ex:
+        settings, _ = scaled_study_settings(lab / "processed", tmp_path_factory.mktemp("cache_rule"),
+                                            progress=False, executor=ex)
+    return settings
+
+
+@pytest.fixture(scope="module")
+def by_processes(lab, study_settings, tmp_path_factory):
     """The reduced batch on worker processes of our own (today's executor): the reference."""
-    jobs = select(study_jobs(lab / "processed", sensitivity=False), REDUCED)
+    settings = study_settings
+    jobs = select(study_jobs(lab / "processed", sensitivity=False, settings=settings), REDUCED)
     t0 = time.perf_counter()
     rows, stats = run_batch(lab / "processed", tmp_path_factory.mktemp("cache_processes"), jobs, workers=2,
                             progress=False, scheduler="processes")
@@ -52,7 +65,8 @@ def _same_results(rows: dict, reference: dict) -> None:
         assert abs(a.to_numpy() - b.to_numpy()).max() < 1e-9, sim_id
 
 
-def test_a_local_cluster_gives_the_results_of_worker_processes(lab, by_processes, tmp_path, monkeypatch):
+def test_a_local_cluster_gives_the_results_of_worker_processes(lab, study_settings, by_processes, tmp_path,
+                                                               monkeypatch):
     # the parent's LD_LIBRARY_PATH lists a folder with a libcasadi (as after `import opensim`):
     # the workers must start without it, and import `pipelines` from this checkout
     foreign = tmp_path / "opensim-libs"
@@ -61,7 +75,7 @@ def test_a_local_cluster_gives_the_results_of_worker_processes(lab, by_processes
     monkeypatch.setenv("LD_LIBRARY_PATH", f"{foreign}{os.pathsep}/opt/elsewhere/lib")
     from dask_tasks import run_job_noting_environment
     monkeypatch.setattr(batch, "run_job", run_job_noting_environment)
-    jobs = select(study_jobs(lab / "processed", sensitivity=False), REDUCED)
+    jobs = select(study_jobs(lab / "processed", sensitivity=False, settings=study_settings), REDUCED)
     t0 = time.perf_counter()
     env_before = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_")}
     rows, stats = run_batch(lab / "processed", tmp_path / "cache", jobs, workers=2, progress=False)
@@ -156,7 +170,8 @@ def test_the_same_batch_on_an_existing_cluster_through_scheduler(lab, by_process
     rows = {}
     for f in cache.glob("*.json"):
         r = json.loads(f.read_text())
-        rows[r["sim_id"]] = r | {"series_file": str(f.with_suffix(".csv"))}
+        if r["sim_id"] in set(sims.sim_id):  # the study's simulations, not the rule's reference
+            rows[r["sim_id"]] = r | {"series_file": str(f.with_suffix(".csv"))}
     _same_results(rows, by_processes)
     # solved by the worker the test started, which is still up: the cluster is not ours to close
     assert {r["worker_pid"] for r in rows.values()} <= _children(worker.pid)
