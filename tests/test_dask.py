@@ -19,6 +19,8 @@ from pipelines.batch import run_batch, study_jobs
 from pipelines.executor import DaskExecutor
 from pipelines.study import select
 
+from dask_cluster import _free_port, cluster  # noqa: F401 - cluster is a fixture
+
 REPO = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
 #: the reduced batch: one cyclist, one condition, one fibre combination, both costs
@@ -90,56 +92,6 @@ def test_a_local_cluster_gives_the_results_of_worker_processes(lab, study_settin
         assert r["worker_ld_library_path"] == "/opt/elsewhere/lib"
         assert Path(r["worker_pipelines"]).resolve().is_relative_to(REPO)
         assert r["worker_attempts"] == 1
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    """End a process we started, and its children (its own session)."""
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(5)
-        except (ProcessLookupError, subprocess.TimeoutExpired):
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            proc.wait(5)
-
-
-@pytest.fixture
-def cluster(tmp_path):
-    """A Dask scheduler and one worker (one process, one thread), started here as an external
-    cluster would be (README, "Running on a cluster"); ended at the end, even after a failure.
-    Yields (address, the worker command's process)."""
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    # the scheduler gives up on a task after its first worker death: DaskExecutor retries
-    env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0",
-               PYTHONPATH=os.pathsep.join([str(REPO), str(TESTS)]))
-    log = open(tmp_path / "cluster.log", "w")
-    procs = []
-    try:
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
-             "--no-dashboard"], env=env, cwd=REPO, stdout=log, stderr=log, start_new_session=True))
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "1",
-             "--no-dashboard", "--local-directory", str(tmp_path / "worker")],
-            env=env, cwd=REPO, stdout=log, stderr=log, start_new_session=True))
-        from distributed import Client
-        with Client(address, timeout=30, set_as_default=False) as c:
-            c.wait_for_workers(1, timeout=60)
-        yield address, procs[1]
-    finally:
-        for p in reversed(procs):
-            _stop(p)
-        log.close()
 
 
 def _children(pid: int) -> set[int]:

@@ -1,5 +1,6 @@
 """The robustness study: the claims' tests on constructed tables, and a reduced sweep with real
-solves through the executor (a fixture, so other executors can be added to its params)."""
+solves through each executor (worker processes, a Dask LocalCluster, an existing Dask cluster)."""
+import json
 import shutil
 import sys
 import types
@@ -7,6 +8,8 @@ import types
 import numpy as np
 import pandas as pd
 import pytest
+
+from dask_cluster import cluster  # noqa: F401 - a fixture
 
 from pipelines.findings import CLAIMS, point_findings, recruitment_order, sweep_fractions
 from pipelines.robustness import CSV_COLUMNS
@@ -66,12 +69,24 @@ def test_recruitment_order():
     assert recruitment_order(t, 0 * t, 0 * t) == "neither"
 
 
-@pytest.fixture(params=["processes"])
-def executor(request):
-    """The executors the reduced sweep runs through (the Dask ones join these params)."""
-    from pipelines.executor import make_executor
-    with make_executor(2, request.param) as ex:
-        yield ex
+@pytest.fixture(params=["processes", "local-dask", "scheduler"])
+def run_quick(request):
+    """The reduced sweep (w_meta, two values, C01 60 rpm / 13 N m) through each executor: worker
+    processes of our own, a 2-worker Dask LocalCluster, and `python -m pipelines.robustness
+    --scheduler` against a scheduler and a worker this test starts (tests/dask_cluster.py)."""
+    def run(processed, out, cache, inputs):
+        from pipelines.executor import make_executor
+        from pipelines.robustness import main, run_robustness
+        if request.param == "scheduler":
+            address, _ = request.getfixturevalue("cluster")
+            rc = main(["--processed", str(processed), "--out", str(out), "--cache", str(cache), "--inputs",
+                       str(inputs), "--factors", "w_meta", "--quick", "--scheduler", address])
+            assert rc == 0
+            return json.loads((out / "results" / "robustness_runs.json").read_text())
+        with make_executor(2, None if request.param == "local-dask" else request.param) as ex:
+            return run_robustness(processed, out, cache, inputs, ["w_meta"], workers=2, quick=True,
+                                  executor=ex, progress=False)["runs"]
+    return run
 
 
 @pytest.fixture(scope="module")
@@ -79,12 +94,11 @@ def sweep_cache(tmp_path_factory):
     return tmp_path_factory.mktemp("robustness_cache")
 
 
-def test_a_reduced_sweep_through_the_executor(virtual_lab, executor, sweep_cache, tmp_path):
+def test_a_reduced_sweep_through_the_executor(virtual_lab, run_quick, tmp_path):
     from pipelines.findings import findings_section
-    from pipelines.robustness import run_robustness
     processed = virtual_lab[0] / "processed"
-    res = run_robustness(processed, tmp_path / "paper", sweep_cache, tmp_path / "inputs", ["w_meta"],
-                         workers=2, quick=True, executor=executor, progress=False)
+    # a cache of its own for each executor: every one solves
+    runs = run_quick(processed, tmp_path / "paper", tmp_path / "cache", tmp_path / "inputs")
     csv = tmp_path / "paper" / "results" / "robustness.csv"
     table = pd.read_csv(csv)
     assert list(table.columns) == CSV_COLUMNS
@@ -100,7 +114,7 @@ def test_a_reduced_sweep_through_the_executor(virtual_lab, executor, sweep_cache
     assert meta.s_meta.nunique() == 1          # the rule does not depend on the weights
     assert meta.metabolic_share[0.99] > meta.metabolic_share[RULE_W_META]
     assert (tmp_path / "paper" / "figures" / "robustness.png").is_file()
-    assert res["runs"]["sweeps"]["w_meta"]["solved"] >= 1 and res["runs"]["quick"]
+    assert runs["sweeps"]["w_meta"]["solved"] >= 3 and runs["quick"]
     text = "\n".join(findings_section(csv, tmp_path / "paper" / "results" / "robustness_runs.json"))
     assert "Which findings hold" in text and "reduced sweep" in text
 
