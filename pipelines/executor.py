@@ -263,8 +263,16 @@ class DaskExecutor:
         self.scheduler = scheduler
         self.crash_retries = crash_retries
         self.startup_s: float | None = None
+        #: tasks the caller will send over this executor's runs (`expect`): a LocalCluster
+        #: started by a small first run is sized for them, not for that run alone
+        self.expected_tasks = 0
         self._cluster = None
         self._client = None
+
+    def expect(self, n_tasks: int) -> None:
+        """Size a LocalCluster started later for `n_tasks` (e.g. the study's batch, whose first
+        run is its one reference simulation)."""
+        self.expected_tasks = max(self.expected_tasks, int(n_tasks))
 
     def __enter__(self) -> "DaskExecutor":
         return self
@@ -276,7 +284,7 @@ class DaskExecutor:
         if self._client is not None:
             # a later run with more tasks (the study's batch after its one reference simulation)
             # grows a LocalCluster of ours up to `workers`; run() hands out tasks as they join
-            n = min(self.workers or os.cpu_count() or 1, n_tasks)
+            n = min(self.workers or os.cpu_count() or 1, max(n_tasks, self.expected_tasks))
             if self._cluster is not None and len(self._cluster.workers) < n:
                 self._cluster.scale(n)
             return
@@ -292,7 +300,7 @@ class DaskExecutor:
                     "'Running on a cluster'), check the address, or leave out --scheduler to run "
                     "on this machine") from exc
         else:
-            n = max(1, min(self.workers or os.cpu_count() or 1, n_tasks))
+            n = max(1, min(self.workers or os.cpu_count() or 1, max(n_tasks, self.expected_tasks)))
             with dask.config.set(LOCAL_CLUSTER_CONFIG):
                 # no dashboard; the scheduler's HTTP server (health checks) on a free port, not on
                 # 8787, which another cluster on this machine may hold (Dask warns then)

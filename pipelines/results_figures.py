@@ -248,6 +248,14 @@ ROBUSTNESS_CONDITIONS = {"60rpm_13Nm": "#E69F00", "140rpm_13Nm": "#56B4E9"}
 ROBUSTNESS_COST_STYLE = {"meta": "-", "act": "--"}
 
 
+def _value_label(v) -> str:
+    """One label per sweep value whatever its type on the way (50, 50.0 and "50" are one value)."""
+    try:
+        return f"{float(v):g}"
+    except (TypeError, ValueError):
+        return str(v)
+
+
 def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
     """One panel per factor of the robustness sweeps: slow/fast ratio (mean over cyclists,
     band = s.d.) against the factor's value for both costs (solid min-metabolic-activation,
@@ -256,10 +264,10 @@ def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
     markers: values outside the study's constraint (a metabolic share below 0.7 in pedalling)."""
     from pipelines.findings import point_findings
     d = table[(table.condition != "isometric") & (table.status == "optimal")].copy()
-    d["value_label"] = [str(v) for v in d.value]
+    d["value_label"] = [_value_label(v) for v in d.value]
     factors = list(dict.fromkeys(table.factor))
     adm = point_findings(table)
-    adm["value_label"] = [str(v) for v in adm.value]
+    adm["value_label"] = [_value_label(v) for v in adm.value]
     ncol = min(3, max(1, len(factors)))
     nrow = math.ceil(len(factors) / ncol) if factors else 1
     fig, axes = plt.subplots(nrow, ncol, figsize=(max(9.0, 4.2 * ncol), 3.4 * nrow + 1.2), squeeze=False)
@@ -267,7 +275,7 @@ def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
              .agg(ratio_mean="mean", ratio_sd="std", n="count").reset_index())
     for ax, factor in zip(axes.ravel(), factors):
         g = stats[stats.factor == factor]
-        labels = list(dict.fromkeys(str(v) for v in table[table.factor == factor].value))
+        labels = list(dict.fromkeys(_value_label(v) for v in table[table.factor == factor].value))
         try:
             xs = {lab: float(lab) for lab in labels}
         except ValueError:
@@ -290,7 +298,7 @@ def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
                            facecolors=[colour if f else "white" for f in filled])
         ax.axhline(1.0, color="black", lw=0.8)
         for v in table[(table.factor == factor) & table.is_default.astype(bool)].value.unique():
-            ax.axvline(xs[str(v)], color="0.3", ls=":", lw=1)
+            ax.axvline(xs[_value_label(v)], color="0.3", ls=":", lw=1)
         ax.set_yscale("log")
         from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
         ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))

@@ -122,6 +122,8 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
     # one executor for the reference and the batch: a LocalCluster starts once (only if either
     # has work) and grows to `workers` for the batch
     with make_executor(workers, scheduler) as ex:
+        if hasattr(ex, "expect"):  # a LocalCluster started for the reference is the batch's
+            ex.expect(len(study_jobs(processed, sensitivity)))
         settings, scaling = scaled_study_settings(processed, cache, settings, workers, progress, executor=ex)
         jobs = select(study_jobs(processed, sensitivity, settings=settings), only)
         rows, batch_stats = run_batch(processed, cache, jobs, workers, progress, executor=ex)
