@@ -210,6 +210,10 @@ def job_with_pid(job, processed, key):
 
 
 if __name__ == "__main__":  # workers import this file (fresh processes): run the batch once
+    import signal
+    # as a program started from a terminal: a test run started in the background by a
+    # non-interactive shell inherits SIGINT ignored, and Python then never raises KeyboardInterrupt
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     processed, cache, pids = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
     scheduler = None if sys.argv[4] == "dask" else sys.argv[4]
     os.environ["PIDS_DIR"] = str(pids)
