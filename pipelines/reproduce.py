@@ -352,7 +352,10 @@ def _check_setup() -> int:
 
 
 STAGES: list[StageFn] = [("virtual lab", _virtual_lab), ("processing", _process),
-                       ("figures", _figures), ("simulations", _study), ("benchmark", _benchmark)]
+                       ("figures", _figures), ("simulations", _study)]
+#: with --benchmark: bench/simulation.py after the study (not part of the study itself; the
+#: report quotes paper/results/bench_simulation.csv whenever it exists)
+BENCHMARK_STAGE: StageFn = ("benchmark", _benchmark)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -380,6 +383,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--allow", action="append", default=[], metavar="CHECK",
                     help="override a plausibility check of the processing on purpose (repeatable; "
                     "the report lists it; docs/bad-input.md)")
+    ap.add_argument("--benchmark", action="store_true",
+                    help="also time simulations in a warm process (bench/simulation.py -> "
+                    "paper/results/bench_simulation.csv, quoted by the report)")
     ap.add_argument("--rotate-lab", action="store_true",
                     help="rotate recordings whose lab frame is not x forward / y up into it")
     args = ap.parse_args(argv)
@@ -398,7 +404,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     timings: list[tuple[str, float]] = []
     interrupted = False
     try:
-        for name, run in STAGES:
+        for name, run in STAGES + ([BENCHMARK_STAGE] if args.benchmark else []):
             print(f"[{name}]")
             t0 = time.perf_counter()
             try:
