@@ -76,3 +76,20 @@ def scaled_settings(settings: ModelSettings, reference_terms: dict[str, float],
     if w_meta is not None:
         c = replace(c, w_meta=float(w_meta), w_act=round(1.0 - float(w_meta), 12))
     return replace(settings, cost_constants=c)
+
+
+#: the CostConstants fields that only eq. 2.4 reads: eq. 2.3 (min-activation) has none of them
+EQ24_ONLY_FIELDS = ("s_meta", "s_act", "w_meta", "w_act")
+
+
+def settings_for_cost(settings: ModelSettings, cost: str) -> ModelSettings:
+    """The settings a simulation under `cost` depends on: for "act" (eq. 2.3) the eq. 2.4
+    constants are put back to CostConstants' defaults, since neither its optimum nor anything
+    reported from it reads them; the curves and peak efficiencies stay (they set the metabolic
+    cost reported for its solution). So a min-activation job has one cache key whatever the
+    scaling rule gives, and can run before the rule's constants are known."""
+    if cost != "act":
+        return settings
+    defaults = CostConstants()
+    return replace(settings, cost_constants=replace(
+        settings.cost_constants, **{f: getattr(defaults, f) for f in EQ24_ONLY_FIELDS}))

@@ -70,7 +70,9 @@ class Job:
 
 def study_jobs(processed: Path, sensitivity: bool = True, seed: int = 0,
                settings: ModelSettings = DEFAULT_SETTINGS) -> list[Job]:
-    """Every simulation of the study for the processed trials present, with these settings."""
+    """Every simulation of the study for the processed trials present, with these settings (a
+    min-activation job without the eq. 2.4 constants: model.cost_scaling.settings_for_cost)."""
+    from model.cost_scaling import settings_for_cost
     jobs = []
     for csv in sorted(processed.glob("*/*.csv")):
         trial = csv.stem
@@ -78,12 +80,13 @@ def study_jobs(processed: Path, sensitivity: bool = True, seed: int = 0,
         task = meta["task"]
         for fibres in FIBRE_COMBINATIONS:
             for cost in ("act", "meta"):
-                jobs.append(Job(f"{trial}_{fibres}_{cost}", task, trial, fibres, cost, seed, settings))
+                jobs.append(Job(f"{trial}_{fibres}_{cost}", task, trial, fibres, cost, seed,
+                                settings_for_cost(settings, cost)))
         if sensitivity and (meta["subject"], meta["trial"]) == SENSITIVITY_TRIAL:
             for variant in SENSITIVITY:
                 for cost in ("act", "meta"):
                     jobs.append(Job(f"{trial}_{variant}_{cost}", "sensitivity", trial, variant, cost, seed,
-                                    settings))
+                                    settings_for_cost(settings, cost)))
     return jobs
 
 
@@ -245,7 +248,10 @@ def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | N
     version = code_version()
     keys = {job.sim_id: cache_key(job, processed, version) for job in jobs}
     clean_cache(cache, keys.values(), temporary=alone)
-    todo = interleave_structures([j for j in jobs if not (cache / f"{keys[j.sim_id]}.json").is_file()])
+    # one solve per cache key: two jobs of one key (the scaling rule's reference and the study's
+    # own job of that trial) are one simulation
+    missing = {keys[j.sim_id]: j for j in jobs if not (cache / f"{keys[j.sim_id]}.json").is_file()}
+    todo = interleave_structures(list(missing.values()))
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()
     kinds: dict[str, int] = {}
@@ -278,11 +284,14 @@ def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | N
     for j in jobs:
         path = cache / f"{keys[j.sim_id]}.json"
         if path.is_file():
-            rows.append(json.loads(path.read_text()) | {"series_file": str(cache / f"{keys[j.sim_id]}.csv")})
+            # the row is this job's, also when another job of the same key (same simulation) wrote it
+            rows.append(json.loads(path.read_text()) | {"sim_id": j.sim_id, "task": j.task,
+                                                        "series_file": str(cache / f"{keys[j.sim_id]}.csv")})
         else:
             crash = _crash_file(cache, keys[j.sim_id])
             trace = crash.read_text() if crash.is_file() else ""
             rows.append({**asdict(j), **errors.get(keys[j.sim_id], {}), "status": "error", "traceback": trace,
                          "message": trace.strip().splitlines()[-1] if trace else "no result"})
-    return rows, {"solved": len(todo), "cached": len(jobs) - len(todo), "wall_s": time.perf_counter() - t0,
+    return rows, {"solved": len(todo), "cached": len(jobs) - sum(1 for j in jobs if keys[j.sim_id] in missing),
+                  "wall_s": time.perf_counter() - t0,
                   "workers": workers, "outcomes": kinds, **run_on}

@@ -70,7 +70,8 @@ def simulation_row(r: dict, processed: Path) -> dict:
 def _constants(r: dict) -> dict:
     """The eq. 2.4 constants the simulation ran with (its job's settings) and its two unweighted
     terms there (model.results.eq24_terms; for either cost)."""
-    c = (r.get("settings") or {}).get("cost_constants", {})
+    # a min-activation run does not read them (model.cost_scaling.settings_for_cost): NaN there
+    c = (r.get("settings") or {}).get("cost_constants", {}) if r.get("cost") != "act" else {}
     t = r.get("terms", {})
     return {k: c.get(k, np.nan) for k in ("s_meta", "s_act", "w_meta", "w_act")} | {
         k: t.get(k, np.nan) for k in ("meta_term", "act_term")}

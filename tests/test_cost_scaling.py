@@ -71,3 +71,29 @@ def test_a_simulation_with_the_derived_constants_has_equal_scaled_terms_at_the_r
     assert again.terms["act_term"] == pytest.approx(ref.terms["act_term"], rel=1e-6)
     assert again.terms["meta_term_scaled"] == pytest.approx(again.terms["act_term_scaled"], rel=1e-6)
     assert ref.terms["meta_term_scaled"] != pytest.approx(ref.terms["act_term_scaled"], rel=1e-2)
+
+
+def test_a_min_activation_job_does_not_carry_the_eq24_constants(virtual_lab):
+    """Eq. 2.3 reads none of s_meta, s_act, w_meta, w_act: a min-activation job has one cache key
+    whatever they are (so it can run before the rule's constants are known), a metabolic job one
+    per value; the curves still count for both (they set the reported metabolic cost)."""
+    from model.cost_scaling import settings_for_cost
+    from pipelines.batch import cache_key, code_version, study_jobs
+    from pipelines.study import reference_job
+    processed = virtual_lab[0] / "processed"
+    other = replace(DEFAULT_SETTINGS, cost_constants=replace(DEFAULT_COST_CONSTANTS, s_meta=0.03, w_meta=0.95,
+                                                             w_act=0.05))
+    floor = replace(DEFAULT_SETTINGS, curves=replace(DEFAULT_SETTINGS.curves, meta_ecc_floor=0.3))
+    version = code_version()
+
+    def keys(settings):
+        return {j.sim_id: cache_key(j, processed, version) for j in study_jobs(processed, False, settings=settings)}
+    a, b, c = keys(DEFAULT_SETTINGS), keys(other), keys(floor)
+    acts = [k for k in a if k.endswith("_act")]
+    metas = [k for k in a if k.endswith("_meta")]
+    assert acts and metas
+    assert all(a[k] == b[k] for k in acts) and all(a[k] != b[k] for k in metas)
+    assert all(a[k] != c[k] for k in acts + metas)
+    ref = reference_job("C01_60rpm_13Nm", other)
+    assert cache_key(ref, processed, version) == a["C01_60rpm_13Nm_slow-fast_act"]
+    assert settings_for_cost(other, "meta") is other

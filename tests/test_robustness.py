@@ -114,7 +114,8 @@ def test_a_reduced_sweep_through_the_executor(virtual_lab, run_quick, tmp_path):
     assert meta.s_meta.nunique() == 1          # the rule does not depend on the weights
     assert meta.metabolic_share[0.99] > meta.metabolic_share[RULE_W_META]
     assert (tmp_path / "paper" / "figures" / "robustness.png").is_file()
-    assert runs["sweeps"]["w_meta"]["solved"] >= 3 and runs["quick"]
+    # the two metabolic solves (the act one is the scaling rule's reference: same simulation)
+    assert runs["sweeps"]["w_meta"]["solved"] >= 2 and runs["quick"]
     text = "\n".join(findings_section(csv, tmp_path / "paper" / "results" / "robustness_runs.json"))
     assert "Which findings hold" in text and "reduced sweep" in text
 
