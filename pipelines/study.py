@@ -102,13 +102,13 @@ def rule_from_row(settings: ModelSettings, row: dict, note: str = "",
 
 def scaled_study_settings(processed: Path, cache: Path, settings: ModelSettings = DEFAULT_SETTINGS,
                           workers: int | None = None, progress: bool = True, seed: int = 0,
-                          executor=None, beside: list[Job] = ()) -> tuple[ModelSettings, dict]:
+                          executor=None) -> tuple[ModelSettings, dict]:
     """The scaling rule applied for a study of `processed` with `settings`: its reference
     simulation solved (or taken from the cache), then s_meta and s_act from it
     (model/cost_scaling.py)."""
     trial, note = reference_trial(processed)
     job = reference_job(trial, settings, seed)
-    rows, _ = run_batch(processed, cache, [job, *beside], workers, progress, executor=executor)
+    rows, _ = run_batch(processed, cache, [job], workers, progress, executor=executor)
     return rule_from_row(settings, rows[0], note)
 
 
@@ -126,11 +126,9 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
     with make_executor(workers, scheduler) as ex:
         if hasattr(ex, "expect"):  # a LocalCluster started for the reference is the batch's
             ex.expect(len(study_jobs(processed, sensitivity)))
-        # the min-activation jobs do not read the rule's constants (settings_for_cost): they run
-        # beside its reference simulation (itself one of them), the rest once the rule is known
-        acts = [j for j in select(study_jobs(processed, sensitivity, settings=settings), only) if j.cost == "act"]
-        settings, scaling = scaled_study_settings(processed, cache, settings, workers, progress, executor=ex,
-                                                  beside=acts)
+        # (running the min-activation jobs beside the reference, which they could since they do
+        # not read the rule's constants, gained nothing measurable here: 34-36 s either way)
+        settings, scaling = scaled_study_settings(processed, cache, settings, workers, progress, executor=ex)
         jobs = select(study_jobs(processed, sensitivity, settings=settings), only)
         rows, batch_stats = run_batch(processed, cache, jobs, workers, progress, executor=ex)
     sims = simulations_table(rows, processed)
