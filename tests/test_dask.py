@@ -122,8 +122,10 @@ def test_the_same_batch_on_an_existing_cluster_through_scheduler(lab, by_process
     rows = {}
     for f in cache.glob("*.json"):
         r = json.loads(f.read_text())
-        if r["sim_id"] in set(sims.sim_id):  # the study's simulations, not the rule's reference
-            rows[r["sim_id"]] = r | {"series_file": str(f.with_suffix(".csv"))}
+        # the rule's reference is the study's own min-activation job of its trial (one cache key)
+        sim_id = r["sim_id"].removesuffix("_scaling-reference")
+        if sim_id in set(sims.sim_id):
+            rows[sim_id] = r | {"sim_id": sim_id, "series_file": str(f.with_suffix(".csv"))}
     _same_results(rows, by_processes)
     # solved by the worker the test started, which is still up: the cluster is not ours to close
     assert {r["worker_pid"] for r in rows.values()} <= _children(worker.pid)
