@@ -26,7 +26,6 @@ prints the ranges the processed trials really have, and the time each variant to
 from __future__ import annotations
 
 import argparse
-import ast
 import contextlib
 import fcntl
 import hashlib
@@ -63,8 +62,6 @@ ACHIEVED = "achieved.json"
 #: the recording every nodes variant processes, when data/raw is not the lab's current one
 DEFAULT_RECORDING = "default_recording"
 REPOSITORY = Path(__file__).resolve().parents[1]
-#: the packages whose modules the code version follows (the repository's own)
-_OWN_PACKAGES = ("model", "pipelines")
 #: where the sweeps' code starts: recording, processing, and this module
 _ENTRY_MODULES = ("pipelines.virtual_lab.__main__", "pipelines.process", "pipelines.robustness_inputs")
 
@@ -89,65 +86,14 @@ def _check(factor: str, value: float) -> None:
 
 # --- What the variant depends on ------------------------------------------------------------------
 
-def _module_file(name: str) -> Path | None:
-    parts = name.split(".")
-    if parts[0] not in _OWN_PACKAGES:
-        return None
-    base = REPOSITORY.joinpath(*parts)
-    for f in (base.with_suffix(".py"), base / "__init__.py"):
-        if f.is_file():
-            return f
-    return None
-
-
-#: _imported's answers by (file, modification time, size): parsing every file costs 0.3 s a call,
-#: and a file that changes gets a new entry (a memo of file contents, not state)
-_IMPORTS_MEMO: dict[tuple[str, int, int, str], frozenset[str]] = {}
-
-
-def _imported(path: Path, module: str) -> frozenset[str]:
-    """Modules (and names that may be modules) imported anywhere in a file, functions included."""
-    st = path.stat()
-    memo = (str(path), st.st_mtime_ns, st.st_size, module)
-    if memo not in _IMPORTS_MEMO:
-        _IMPORTS_MEMO[memo] = frozenset(_parse_imports(path, module))
-    return _IMPORTS_MEMO[memo]
-
-
-def _parse_imports(path: Path, module: str) -> set[str]:
-    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
-    out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
-            out |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1])
-                mod = f"{base}.{node.module}" if node.module else base
-            else:
-                mod = node.module or ""
-            out |= {mod} | {f"{mod}.{a.name}" for a in node.names}
-    # importing a.b.c runs a/__init__ and a/b/__init__ too
-    return out | {".".join(m.split(".")[:k]) for m in out for k in range(1, m.count(".") + 1)}
-
-
 def code_files() -> list[Path]:
     """The repository's source files that recording and processing a variant can run: the
-    import graph of _ENTRY_MODULES, followed statically (so the answer does not depend on what a
-    worker happens to have imported), plus the marker sets the processing reads."""
-    seen: dict[str, Path] = {}
-    todo = list(_ENTRY_MODULES)
-    while todo:
-        name = todo.pop()
-        if name in seen:
-            continue
-        f = _module_file(name)
-        if f is None:
-            continue
-        seen[name] = f
-        todo += sorted(_imported(f, name) - set(seen))
+    import graph of _ENTRY_MODULES, followed statically as the reproduction's stage stamps follow
+    it (pipelines.stage_cache.code_files: the answer does not depend on what a worker happens to
+    have imported), plus the marker sets the processing reads."""
+    from pipelines.stage_cache import code_files as imported_files
     data = sorted((REPOSITORY / "pipelines" / "markersets").glob("*.toml"))
-    return sorted(set(seen.values())) + data
+    return sorted(set(imported_files(_ENTRY_MODULES, REPOSITORY)) | set(data))
 
 
 def code_version() -> str:

@@ -1,4 +1,4 @@
-"""Task functions for tests/test_dask.py, in a module of their own: Dask workers (and the worker
+"""Task functions for tests/test_dask.py and tests/test_batch.py, in a module of their own: Dask workers (and the worker
 processes of pipelines.executor) receive functions by reference and must be able to import them,
 which a function defined inside a test is not."""
 from __future__ import annotations

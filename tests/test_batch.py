@@ -127,25 +127,12 @@ def test_reduced_reproduction_end_to_end(lab, tmp_path):
 
 # --- execution: dead workers and Ctrl-C ----------------------------------------------------------
 
-def _square_or_die(x, flag_dir):
-    """A task that kills its own worker: always for x < 0, once (first try) for x == 13."""
-    import os
-    import signal
-    from pathlib import Path
-    flag = Path(flag_dir) / f"{x}.tried"
-    if x < 0 or (x == 13 and not flag.exists()):
-        flag.touch()
-        os.kill(os.getpid(), signal.SIGKILL)
-    if x == 7:
-        raise RuntimeError("seven is not allowed")
-    return x * x
-
-
 def test_a_killed_worker_fails_only_its_own_task_which_is_retried(tmp_path):
+    from dask_tasks import square_or_die  # kills its worker: always for x < 0, once for x == 13
     from pipelines.executor import ProcessExecutor
     tasks = {f"t{x}": (x, str(tmp_path)) for x in (1, 13, 2, -1, 3, 7, 4)}
     with ProcessExecutor(2) as ex:
-        out = {o.key: o for o in ex.run(_square_or_die, tasks)}
+        out = {o.key: o for o in ex.run(square_or_die, tasks)}
     assert set(out) == set(tasks)
     for x in (1, 2, 3, 4):
         assert out[f"t{x}"].value == x * x and out[f"t{x}"].attempts == 1
