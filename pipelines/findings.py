@@ -190,9 +190,10 @@ def findings_section(csv: Path, runs_json: Path | None = None) -> list[str]:
          "One-factor-at-a-time sweeps about the defaults (`python -m pipelines.robustness`; values and "
          "sources: docs/modelling-choices.md, \"The robustness study\"). At each value: the three cyclists' "
          "six conditions and the isometric ramp, slow-fast, both costs, with the scaling rule applied from "
-         "that value's own reference simulation. Factors that cannot change the min-activation optimum "
-         "(w_meta, peak efficiencies, lengthening floor) reuse the default's min-activation results "
-         "(`act_from_default` in robustness.csv).", ""]
+         "that value's own reference simulation. w_meta cannot change the min-activation optimum nor "
+         "what is reported from it, so its sweep reuses the default's min-activation results "
+         "(`act_from_default` in robustness.csv); the peak efficiencies and the lengthening floor change "
+         "the metabolic cost reported for the min-activation optimum, so theirs run again.", ""]
     if runs.get("quick"):
         L += ["**This is a reduced sweep (`--quick`): one cyclist, one condition; most claims cannot be "
               "decided from it.**", ""]

@@ -7,10 +7,13 @@ under both costs (38 simulations), with the scaling rule (model/cost_scaling.py)
 value's own reference simulation, so every point is the study as it would be run with that one
 choice changed. Factors (values and sources: docs/modelling-choices.md, "The robustness study"):
 
-- w_meta (w_act = 1 - w_meta), peak efficiencies (every entry of PEAK_EFFICIENCY_SOURCES), the
-  lengthening floor of the metabolic curve: these cannot change the min-activation optimum, so
-  they make no new min-activation jobs; the default's are used at every value
-  (`act_from_default` in the CSV);
+- w_meta (w_act = 1 - w_meta): it cannot change the min-activation optimum nor anything
+  reported from it, so it makes no new min-activation jobs; the default's are used at every
+  value (`act_from_default` in the CSV);
+- peak efficiencies (every entry of PEAK_EFFICIENCY_SOURCES) and the lengthening floor of the
+  metabolic curve: they leave the min-activation optimum as it is but change the metabolic cost
+  reported for it, which the claim "a lower metabolic cost" compares, so the min-activation jobs
+  run again with them (same activations, that value's metabolic model);
 - the initial guess (seeds 0-4; the scaling rule's reference keeps seed 0);
 - the inputs (pipelines.robustness_inputs, when present): the mesh (nodes), the virtual lab's
   ankle and knee ranges of motion.
@@ -86,8 +89,11 @@ class SettingsFactor:
 
 SETTINGS_FACTORS: dict[str, SettingsFactor] = {
     "w_meta": SettingsFactor(W_META_VALUES, RULE_W_META, _weights),
-    "peak_efficiency": SettingsFactor(tuple(PEAK_EFFICIENCY_SOURCES), next(iter(PEAK_EFFICIENCY_SOURCES)), _efficiencies),
-    "meta_ecc_floor": SettingsFactor(META_ECC_FLOORS, DEFAULT_SETTINGS.curves.meta_ecc_floor, _floor),
+    # these two leave the min-activation optimum alone but not the metabolic cost reported for it
+    "peak_efficiency": SettingsFactor(tuple(PEAK_EFFICIENCY_SOURCES), next(iter(PEAK_EFFICIENCY_SOURCES)),
+                                      _efficiencies, changes_act=True),
+    "meta_ecc_floor": SettingsFactor(META_ECC_FLOORS, DEFAULT_SETTINGS.curves.meta_ecc_floor, _floor,
+                                     changes_act=True),
 }
 SEED_FACTOR = "seed"
 
