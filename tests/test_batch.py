@@ -240,11 +240,13 @@ def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp
     try:
         deadline = time.monotonic() + 300
         # wait for the first finished solve and for the second to be under way
-        while not list(cache.glob("*.json")) and time.monotonic() < deadline and p.poll() is None:
+        def results():  # whole results only (pathlib's * also matches a writer's hidden temporary file)
+            return [f for f in cache.glob("*.json") if not f.name.startswith(".")]
+        while not results() and time.monotonic() < deadline and p.poll() is None:
             time.sleep(0.1)
         assert p.poll() is None, p.communicate()
         time.sleep(1.0)
-        finished_before = {f.name for f in cache.glob("*.json")}
+        finished_before = {f.name for f in results()}
         t0 = time.monotonic()
         os.killpg(p.pid, signal.SIGINT)  # as Ctrl-C in a terminal: to the whole foreground group
         out, err = p.communicate(timeout=10)
@@ -254,7 +256,7 @@ def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp
             p.kill()
     assert p.returncode == 130 and "interrupted" in out, (out, err)
     assert stopped_in < 3.0, stopped_in
-    cached = list(cache.glob("*.json"))
+    cached = results()
     assert {f.name for f in cached} == finished_before       # nothing of the interrupted solve
     assert 1 <= len(cached) < 6                              # queued solves did not run
     for f in cached:

@@ -176,15 +176,22 @@ def test_two_runs_writing_one_key_leave_a_whole_pair(lab, tmp_path):
     cmd = [sys.executable, str(TESTS / "dask_tasks.py"), str(lab / "processed"), str(cache)]
     seen, torn, stop = [], [], threading.Event()
 
+    failures = []
+
     def read():
-        while not stop.is_set():
-            for f in cache.glob("*.json"):
-                meta = json.loads(f.read_text())          # whole JSON, or this raises
-                series = pd.read_csv(f.with_suffix(".csv"))
-                seen.append(meta["writer"])
-                if set(series.writer) != {meta["writer"]}:
-                    torn.append((meta["writer"], set(series.writer)))
-            time.sleep(0.002)
+        try:
+            while not stop.is_set():
+                for f in cache.glob("*.json"):
+                    if f.name.startswith("."):  # a writer's temporary file (pathlib's * matches it)
+                        continue
+                    meta = json.loads(f.read_text())          # whole JSON, or this raises
+                    series = pd.read_csv(f.with_suffix(".csv"))
+                    seen.append(meta["writer"])
+                    if set(series.writer) != {meta["writer"]}:
+                        torn.append((meta["writer"], set(series.writer)))
+                time.sleep(0.002)
+        except Exception as exc:  # noqa: BLE001 - a half-read file: what this test is for
+            failures.append(f"{type(exc).__name__}: {exc}")
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
@@ -209,6 +216,7 @@ def test_two_runs_writing_one_key_leave_a_whole_pair(lab, tmp_path):
     assert r1["rows"][0]["writer"] == r2["rows"][0]["writer"] == "first"
     (json_file,) = cache.glob("*.json")
     assert set(pd.read_csv(json_file.with_suffix(".csv")).writer) == {"first"}
+    assert not failures, failures
     assert seen and not torn, torn
     assert not list(cache.glob(".*"))             # no temporary file left behind
 
