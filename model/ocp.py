@@ -22,7 +22,7 @@ returns J_phy, so a user can add one without touching this module (README).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -218,9 +218,8 @@ def add_skeleton_dynamics(m: pyo.ConcreteModel) -> None:
         def named(k, e, t=t):
             m.skeleton_cse[k, t].set_value(e)
             return m.skeleton_cse[k, t]
-        reserve = m.tau_res[t] if hasattr(m, "tau_res") else 0.0  # add_ankle_reserve
         args = [m.q["knee", t], m.q["ankle", t], m.u["knee", t], m.u["ankle", t],
-                m.tau_act[t] + m.tau_mus["knee", t], m.tau_mus["ankle", t] + reserve,
+                m.tau_act[t] + m.tau_mus["knee", t], m.tau_mus["ankle", t] + m.tau_res[t],
                 *(m.thigh[t, c] for c in m.INPUTS), *(m.leg[p] for p in eq.params)]
         rows[t] = eq.terms(*args, sub=named)
     m.skeleton = pyo.Constraint([0, 1], m.interior, rule=lambda m, r, t: (
@@ -279,27 +278,73 @@ def cost_act(m: pyo.ConcreteModel) -> pyo.Expression:
 
 def cost_meta(m: pyo.ConcreteModel) -> pyo.Expression:
     """min-metabolic-activation, eq. 2.4; the metabolic integral normalised by m.meta_norm (mass
-    times pedal distance; for the isometric task, dx = 0, mass alone: `set_trial`)."""
-    c = m.cost_constants
-    m.J_meta_part = pyo.Expression(expr=c.w_meta * c.s_meta * m.int_E / m.meta_norm / m.T)
-    m.J_act_part = pyo.Expression(expr=c.w_act * c.s_act * m.int_a2 / m.T)
+    times pedal distance; for the isometric task, dx = 0, mass alone: `set_trial`). The
+    constants are the Params of `add_cost_constants`."""
+    m.J_meta_part = pyo.Expression(expr=m.w_meta * m.s_meta * m.int_E / m.meta_norm / m.T)
+    m.J_act_part = pyo.Expression(expr=m.w_act * m.s_act * m.int_a2 / m.T)
     return m.J_meta_part + m.J_act_part
 
 
 COSTS: dict[str, Callable[[pyo.ConcreteModel], pyo.Expression]] = {"act": cost_act, "meta": cost_meta}
 
 
+def add_cost_constants(m: pyo.ConcreteModel, c: CostConstants) -> None:
+    """The constants of eqs. 2.2 and 2.4 as mutable Params m.s_phy, m.s_track, m.s_meta, m.s_act,
+    m.w_meta, m.w_act (dimensionless, except s_meta: kg m / W for pedalling, as
+    docs/modelling-choices.md): the scaling rule sets s_meta after a reference simulation, and a
+    sweep varies w_meta, without a new model structure (one compiled solver serves every value).
+    `set_cost_constants` changes them."""
+    for f in fields(CostConstants):
+        m.add_component(f.name, pyo.Param(initialize=float(getattr(c, f.name)), mutable=True,
+                                          doc=f"cost constant {f.name} (model.defaults.CostConstants)"))
+    m.cost_constants = c
+
+
+def set_cost_constants(m: pyo.ConcreteModel, c: CostConstants) -> None:
+    """Put another set of cost constants into a model from `build_model` (its Params and
+    m.cost_constants, m.settings)."""
+    for f in fields(CostConstants):
+        getattr(m, f.name).set_value(float(getattr(c, f.name)))
+    m.cost_constants = c
+    m.settings = replace(m.settings, cost_constants=c)
+
+
 def add_ankle_reserve(m: pyo.ConcreteModel, reserve: AnkleReserve = DEFAULT_ANKLE_RESERVE) -> None:
     """An ideal ankle torque tau_res[t] (N m) added to the muscles' in the skeleton dynamics (call
     before add_skeleton_dynamics), penalised like OpenSim's CMC/Moco reserves:
-    J_reserve = weight (1/T) int (tau_res / optimal_torque)^2 dt (trapezoid), added to J. Its last
-    node repeats the last interval's, as the other controls."""
-    m.tau_res = pyo.Var(m.t, initialize=0.0)
-    last, before = m.nodes[-1], m.nodes[-2]
-    m.hold_tau_res = pyo.Constraint(expr=m.tau_res[last] == m.tau_res[before])
-    w = {t: m.h * (0.5 if t in (m.nodes[0], last) else 1.0) for t in m.nodes}
+    J_reserve = weight (1/T) int (tau_res / optimal_torque)^2 dt (trapezoid), added to J. A
+    control held over each interval: declared at the interval nodes (m.interior), and the last
+    node's value in the trapezoid is the last interval's (`reserve_torque`). Every model has it;
+    it is fixed at zero (so J_reserve = 0 and the problem is the study's) unless the ankle support
+    is "reserve" (`set_ankle_support`), so one model structure serves both."""
+    m.tau_res = pyo.Var(m.interior, initialize=0.0)
+    w = {t: m.h * (0.5 if t in (m.nodes[0], m.nodes[-1]) else 1.0) for t in m.nodes}
     m.J_reserve = pyo.Expression(expr=reserve.weight * sum(
-        w[t] * (m.tau_res[t] / reserve.optimal_torque) ** 2 for t in m.nodes) / m.T)
+        w[t] * (reserve_torque(m, t) / reserve.optimal_torque) ** 2 for t in m.nodes) / m.T)
+
+
+def reserve_torque(m: pyo.ConcreteModel, t: float):
+    """tau_res at node t (the last node holds the last interval's)."""
+    return m.tau_res[m.interior[-1]] if t == m.nodes[-1] else m.tau_res[t]
+
+
+def set_ankle_support(m: pyo.ConcreteModel, support: str) -> None:
+    """The ankle support of the next solve (model.defaults.ANKLE_SUPPORTS): "reserve" frees
+    m.tau_res, "none" and "strength" fix it at zero; it starts at zero either way, whatever an
+    earlier solve left. "strength" is a structure of its own (the plantarflexor's F0 is a
+    constant of the model): `build_model(..., ankle_support="strength")`."""
+    if support not in ANKLE_SUPPORTS:
+        raise ValueError(f"ankle_support {support!r} is not one of {', '.join(ANKLE_SUPPORTS)}")
+    if (support == "strength") != (m.plantarflexor_F0 is not None):
+        raise ValueError(f"ankle_support {support!r} needs a model built with "
+                         f"ankle_support={'strength' if support == 'strength' else 'none or reserve'}")
+    for t in m.interior:
+        m.tau_res[t].set_value(0.0)
+    if support == "reserve":
+        m.tau_res.unfix()
+    else:
+        m.tau_res.fix(0.0)
+    m.ankle_support = support
 
 
 # --- the problem -------------------------------------------------------------------------------
@@ -313,14 +358,15 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     "mixed-mixed" or a list of FibreTypes) as Params that `set_fibres` changes; every per-trial
     quantity is a mutable Param that `set_trial` fills (cyclist's scale m.mtu_scale, mass m.mass,
     pedal distance m.dx, duration m.T and step m.h, thigh inputs m.thigh, segment parameters
-    m.leg, tracked m.q_exp and m.u_exp). `ankle_support` (model.defaults.ANKLE_SUPPORTS) is part
-    of the structure: "none" as the study, "reserve" (add_ankle_reserve) or "strength" (the
-    plantarflexor with TRICEPS_SURAE_F0).
+    m.leg, tracked m.q_exp and m.u_exp). `ankle_support` (model.defaults.ANKLE_SUPPORTS): "none"
+    as the study, "reserve" (add_ankle_reserve; `set_ankle_support` switches between the two) or
+    "strength" (the plantarflexor with TRICEPS_SURAE_F0: a structure of its own).
 
-    `settings` (model.defaults.ModelSettings) gives the cost constants, the curves and the peak
-    efficiencies the metabolic scaling is calibrated to; all three are baked into the model's
-    expressions (m.settings, m.cost_constants, m.curves, m.metabolic_scaling).
-    `cost_constants` and `curves`, if given, replace the settings' own."""
+    `settings` (model.defaults.ModelSettings) gives the cost constants (mutable Params:
+    `add_cost_constants`, `set_cost_constants`), the curves and the peak efficiencies the
+    metabolic scaling is calibrated to; the last two are baked into the model's expressions
+    (m.settings, m.cost_constants, m.curves, m.metabolic_scaling). `cost_constants` and
+    `curves`, if given, replace the settings' own."""
     if ankle_support not in ANKLE_SUPPORTS:
         raise ValueError(f"ankle_support {ankle_support!r} is not one of {', '.join(ANKLE_SUPPORTS)}")
     settings = replace(settings, **({"cost_constants": cost_constants} if cost_constants else {}),
@@ -337,7 +383,7 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     m.meta_norm = pyo.Param(initialize=1.0, mutable=True,
                             doc="normaliser of the metabolic integral: mass dx (kg m), or mass (kg) if dx = 0")
     m.settings = settings
-    m.cost_constants = cost_constants
+    add_cost_constants(m, cost_constants)
     m.curves = curves
     m.metabolic_scaling = scaling_for(settings)
     m.ankle_support = ankle_support
@@ -348,15 +394,14 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     t_disc = time.perf_counter()
     add_muscles(m, curves)
     add_activation_dynamics(m, curves)
-    if ankle_support == "reserve":
-        add_ankle_reserve(m, DEFAULT_ANKLE_RESERVE)
+    add_ankle_reserve(m, DEFAULT_ANKLE_RESERVE)
     add_skeleton_dynamics(m)
     add_tracking(m)
     add_cost_integrals(m)
     add_last_controls(m)
     m.J_phy = pyo.Expression(expr=cost_fn(m))
-    m.J = pyo.Objective(expr=cost_constants.s_phy * m.J_phy + cost_constants.s_track * m.J_track
-                        + (m.J_reserve if hasattr(m, "J_reserve") else 0.0))
+    m.J = pyo.Objective(expr=m.s_phy * m.J_phy + m.s_track * m.J_track + m.J_reserve)
+    set_ankle_support(m, ankle_support)
     t_model = time.perf_counter()
     m.structure_timings = {"declare_and_discretise_s": t_disc - t0, "equations_and_costs_s": t_model - t_disc}
     m.structure_spec = structure_spec(len(fibre_list), cost_fn, nodes, settings, ankle_support)
@@ -364,22 +409,39 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     return m
 
 
+def structure_key_settings(settings: ModelSettings, cost: str | Callable,
+                           ankle_support: str = "none") -> tuple[ModelSettings, bool]:
+    """What of the settings and the ankle support fixes a model's structure: the settings with
+    the cost constants put back to CostConstants' defaults when the cost is one of `COSTS`
+    (which read them as the Params of `add_cost_constants`; a user's own cost may read
+    m.cost_constants as numbers, so its constants stay part of the structure), and whether the
+    plantarflexor has the strength setting's F0 ("none" and "reserve" share a structure:
+    `set_ankle_support`). One model from `build_model` serves every trial, fibre combination,
+    cost constant and ankle support with the same key (pipelines.simulate.model_for)."""
+    built_in = isinstance(cost, str) or cost in COSTS.values()
+    if built_in:
+        settings = replace(settings, cost_constants=CostConstants())
+    return settings, ankle_support == "strength"
+
+
 def structure_spec(n_fibres: int, cost_fn: Callable, nodes: int, settings: ModelSettings,
                    ankle_support: str = "none") -> str | None:
     """What fixes a model's structure, as text (the compiled route's cache key): the number of
     plantarflexor units (their fibre types are Params), the cost (by its source, so an edited
-    user cost is a new structure), nodes, the settings (cost constants, curve parameters and the
-    peak efficiencies, with the metabolic scaling calibrated from them: all are constants in the
-    expressions, so two settings must never share a solver) and the ankle support. None if the
-    cost's source cannot be read (the model is then not cached across processes)."""
+    user cost is a new structure), nodes, the settings (curve parameters and peak efficiencies,
+    with the metabolic scaling calibrated from them: constants in the expressions, so two
+    settings must never share a solver; the cost constants only for a user's own cost:
+    `structure_key_settings`) and whether the strength setting is used. None if the cost's
+    source cannot be read (the model is then not cached across processes)."""
     import inspect
     from dataclasses import asdict
     try:
         cost_src = inspect.getsource(cost_fn)
     except (OSError, TypeError):
         return None
+    key_settings, strength = structure_key_settings(settings, cost_fn, ankle_support)
     return repr((n_fibres, cost_fn.__module__, cost_fn.__qualname__, cost_src, nodes,
-                 asdict(settings), asdict(scaling_for(settings)), ankle_support))
+                 asdict(key_settings), asdict(scaling_for(settings)), strength))
 
 
 def set_trial(m: pyo.ConcreteModel, trial, subject_model, seed: int = 0) -> None:

@@ -21,9 +21,10 @@ from pipelines.atomic import write_atomic, write_text_atomic
 from pipelines.processed import load_trial
 from pipelines.processing.calibration import SubjectModel
 
-#: Built models of this process, one per structure (number of fibre types, cost, nodes, ankle
-#: support, model settings): a simulation only puts its fibres and trial into the model
-#: (model.ocp.set_fibres, set_trial), and the compiled route's solver, made with the model, is
+#: Built models of this process, one per structure (number of fibre types, cost, nodes, the
+#: settings and ankle support as model.ocp.structure_key_settings): a simulation only puts its
+#: fibres, cost constants, ankle support and trial into the model (model.ocp.set_fibres,
+#: set_cost_constants, set_ankle_support, set_trial), and the compiled route's solver, made with the model, is
 #: reused with it (batch workers solve many trials per process). Least recently used first.
 _MODELS: dict = {}
 #: built models a process keeps: a robustness sweep visits many settings, each its own structure
@@ -36,8 +37,9 @@ def model_for(fibres, cost, nodes: int, ankle_support: str = "none",
               settings: ModelSettings = DEFAULT_SETTINGS):
     """The process's model of this structure (built at first use) with these fibres in it."""
     from model.defaults import FIBRE_COMBINATIONS
+    from model.ocp import set_ankle_support, set_cost_constants, structure_key_settings
     n = len(FIBRE_COMBINATIONS[fibres] if isinstance(fibres, str) else tuple(fibres))
-    key = (n, cost, nodes, ankle_support, settings)
+    key = (n, cost, nodes, *structure_key_settings(settings, cost, ankle_support))
     m = _MODELS.pop(key, None)
     if m is None:
         m = build_model(fibres, cost, nodes, ankle_support=ankle_support, settings=settings)
@@ -45,6 +47,8 @@ def model_for(fibres, cost, nodes: int, ankle_support: str = "none",
     while len(_MODELS) > MAX_MODELS:
         _MODELS.pop(next(iter(_MODELS)))
     set_fibres(m, fibres)
+    set_cost_constants(m, settings.cost_constants)
+    set_ankle_support(m, ankle_support)
     return m
 
 
@@ -83,10 +87,11 @@ def add_ankle_support(result: Result, m) -> None:
     net ankle torque, int |tau_res| dt / int |tau_mus + tau_res| dt, in the result's terms."""
     import numpy as np
     result.terms["ankle_support"] = m.ankle_support
-    if not (result.ok and hasattr(m, "tau_res")):
+    if not (result.ok and m.ankle_support == "reserve"):
         return
     import pyomo.environ as pyo
-    tau = np.array([pyo.value(m.tau_res[t]) for t in m.nodes])
+    from model.ocp import reserve_torque
+    tau = np.array([pyo.value(reserve_torque(m, t)) for t in m.nodes])
     result.series["ankle_reserve_torque_nm"] = tau
     net = result.series["ankle_muscle_torque_nm"].to_numpy() + tau
     t = result.series["time_s"].to_numpy()

@@ -152,6 +152,52 @@ def test_new_fibre_types_change_the_problem(processed):
     assert m.fibre_list == FIBRE_COMBINATIONS["mixed-mixed"]
 
 
+def test_new_cost_constants_change_the_problem(processed):
+    """s_meta, s_act, w_meta, w_act are Params (model.ocp.add_cost_constants): the scaling rule
+    and the w_meta sweep reuse one compiled solver, and each solve reads the values it is given."""
+    from dataclasses import replace
+
+    from model.defaults import DEFAULT_SETTINGS
+    from model.ocp import set_cost_constants
+    tr, sm = load_inputs(processed, "C01_100rpm_13Nm")
+    m = build_problem(tr, sm, "slow-fast", "meta", seed=0)
+    before = solve(m, route="compiled")
+    other = replace(DEFAULT_SETTINGS.cost_constants, s_meta=0.0291, w_meta=0.95, w_act=0.05)
+    set_cost_constants(m, other)
+    set_trial(m, tr, sm, seed=0)
+    reused = solve(m, route="compiled")
+    fresh = solve(build_problem(tr, sm, "slow-fast", "meta", seed=0, cost_constants=other), route="reference")
+    assert before.ok and reused.ok and fresh.ok
+    assert abs(reused.objective - fresh.objective) < 1e-6 * abs(fresh.objective)
+    assert abs(reused.objective - before.objective) > 1e-3 * abs(before.objective)
+    assert reused.shares["meta_share"] == pytest.approx(fresh.shares["meta_share"], rel=1e-6)
+    assert reused.terms["J_meta_part"] == pytest.approx(fresh.terms["J_meta_part"], rel=1e-6)
+    assert len(m._compiled) == 1  # one solver served both
+
+
+def test_the_ankle_reserve_is_switched_on_and_off_in_one_model(processed):
+    """"none" and "reserve" share a structure (model.ocp.set_ankle_support): with the reserve
+    fixed at zero the problem is the study's (the reference route leaves a fixed variable out),
+    and freed it takes torque from the muscles; back to "none", nothing of it remains."""
+    from model.ocp import set_ankle_support
+    tr, sm = load_inputs(processed, "C02_60rpm_44Nm")
+    m = build_problem(tr, sm, "slow-fast", "act", seed=0)
+    plain = solve(m, route="compiled")
+    set_ankle_support(m, "reserve")
+    set_trial(m, tr, sm, seed=0)
+    helped = solve(m, route="compiled")
+    fresh = solve(build_problem(tr, sm, "slow-fast", "act", seed=0, ankle_support="reserve"), route="reference")
+    set_ankle_support(m, "none")
+    set_trial(m, tr, sm, seed=0)
+    again = solve(m, route="compiled")
+    assert plain.ok and helped.ok and fresh.ok and again.ok
+    assert abs(helped.objective - fresh.objective) < 1e-6 * abs(fresh.objective)
+    assert max(abs(v.value) for v in m.tau_res.values()) == 0.0
+    assert abs(again.objective - plain.objective) < 1e-9 * abs(plain.objective)
+    assert helped.objective < plain.objective  # a free actuator can only lower the cost
+    assert len(m._compiled) == 1
+
+
 def test_the_compiled_route_tests_pass_in_a_fresh_process():
     import os
     from model.solver import compiled_route_error, without_foreign_casadi

@@ -34,15 +34,17 @@ def test_the_rule_refuses_a_reference_without_a_scale(meta, act):
 
 
 def test_two_settings_give_two_model_structures():
-    """The compiled route caches solvers by structure_spec: the settings' constants are baked into
-    the expressions, so every setting that differs must give another spec (and the same settings
-    the same spec)."""
+    """The compiled route caches solvers by structure_spec: the curves and peak efficiencies are
+    baked into the expressions, so every one that differs must give another spec (and the same
+    settings the same spec); the cost constants of the built-in costs are Params
+    (model.ocp.add_cost_constants) and share one, while a user's own cost, which may read
+    m.cost_constants as numbers, gets one per value."""
     from model.ocp import build_model
     base = build_model("slow-fast", "meta", nodes=10)
     c, p = DEFAULT_SETTINGS.cost_constants, DEFAULT_SETTINGS.curves
-    variants = [replace(DEFAULT_SETTINGS, cost_constants=replace(c, s_meta=0.03)),
-                replace(DEFAULT_SETTINGS, cost_constants=replace(c, w_meta=0.95, w_act=0.05)),
-                replace(DEFAULT_SETTINGS, curves=replace(p, meta_ecc_floor=0.9)),
+    constants = [replace(DEFAULT_SETTINGS, cost_constants=replace(c, s_meta=0.03)),
+                 replace(DEFAULT_SETTINGS, cost_constants=replace(c, w_meta=0.95, w_act=0.05))]
+    variants = [replace(DEFAULT_SETTINGS, curves=replace(p, meta_ecc_floor=0.9)),
                 replace(DEFAULT_SETTINGS, peak_efficiency_slow=0.25, peak_efficiency_fast=0.2)]
     specs = {base.structure_spec}
     for s in variants:
@@ -50,6 +52,16 @@ def test_two_settings_give_two_model_structures():
         assert m.settings == s
         specs.add(m.structure_spec)
     assert len(specs) == 1 + len(variants)
+    for s in constants:
+        m = build_model("slow-fast", "meta", nodes=10, settings=s)
+        assert m.structure_spec == base.structure_spec and m.settings == s
+        assert m.s_meta.value == s.cost_constants.s_meta and m.w_meta.value == s.cost_constants.w_meta
+
+    def my_cost(m):  # a user's cost reading the constants as numbers
+        return m.cost_constants.w_meta * m.int_E / m.T
+
+    mine = {build_model("slow-fast", my_cost, nodes=10, settings=s).structure_spec for s in constants}
+    assert len(mine) == 2
     assert build_model("slow-fast", "meta", nodes=10, settings=replace(DEFAULT_SETTINGS)).structure_spec == base.structure_spec
     # the efficiencies reach the model's metabolic scaling (and so its expressions)
     eff = build_model("slow-fast", "meta", nodes=10, settings=variants[-1])

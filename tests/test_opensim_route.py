@@ -207,7 +207,7 @@ def test_reserve_acts_where_the_muscles_cannot(processed):
     assert r.ok, r.message
     add_ankle_support(r, m)
     c = trial.meta["ankle_capacity"]["mixed-mixed"]
-    tau = np.array([pyo.value(m.tau_res[t]) for t in m.nodes])
+    tau = r.series["ankle_reserve_torque_nm"].to_numpy()
     crank = np.degrees(trial.grid.crank_angle_rad.to_numpy())
     lo, hi = c["crank_angle_ranges_deg"][0]
     inside = (crank >= lo - 15) & (crank <= hi + 15)
@@ -221,16 +221,19 @@ def test_reserve_acts_where_the_muscles_cannot(processed):
 
 
 def test_strength_setting_and_study_trials_without_support(processed):
+    import pyomo.environ as pyo
+
     from model.defaults import GASMED, TRICEPS_SURAE_F0
     from model.ocp import build_problem
     from pipelines.simulate import load_inputs
     trial, model = load_inputs(processed, "W01_s01c0101")
     m = build_problem(trial, model, "slow-fast", "act", ankle_support="strength")
     assert sum(u.mtu.F0 for u in m.units if u.name.startswith("pf")) == pytest.approx(TRICEPS_SURAE_F0)
-    assert not hasattr(m, "tau_res")
+    assert all(v.fixed and v.value == 0.0 for v in m.tau_res.values())
     m = build_problem(trial, model, "slow-fast", "act")  # the default: as the study
     assert sum(u.mtu.F0 for u in m.units if u.name.startswith("pf")) == pytest.approx(GASMED.F0)
-    assert not hasattr(m, "tau_res") and m.ankle_support == "none"
+    assert all(v.fixed and v.value == 0.0 for v in m.tau_res.values()) and m.ankle_support == "none"
+    assert pyo.value(m.J_reserve) == 0.0
     with pytest.raises(ValueError, match="ankle_support 'more' is not one of none, reserve, strength"):
         build_problem(trial, model, "slow-fast", "act", ankle_support="more")
 
