@@ -19,6 +19,8 @@ not used.
 """
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import math
@@ -260,41 +262,14 @@ def compile_model(m: pyo.ConcreteModel, options: dict | None = None,
     key = structure_key(m, opts) if cache_dir is not None else None
     path = cache_dir / f"{model_source_hash()[:12]}-{key}.casadi" if key else None
     t_structure = time.perf_counter()
-    solver, loaded = None, False
-    if path is not None and path.is_file() and path.with_suffix(".json").is_file():
-        try:
-            used = json.loads(path.with_suffix(".json").read_text())["x"]
-            solver, loaded = ca.Function.load(str(path)), True
-            if (solver.size1_in("x0"), solver.size1_in("p"), solver.size1_in("lbg")) != (
-                    len(used), len(params), len(constraints)):
-                solver, loaded = None, False  # not this model's problem after all: rebuild
-        except Exception:  # a truncated or incompatible file: rebuild it
-            solver, loaded = None, False
-    t_convert = time.perf_counter()
+    solver, loaded, used = _load(path, len(params), len(constraints))
     if solver is None:
-        p = ca.SX.sym("p", len(params))
-        conv = _Converter({id(v): k for k, v in enumerate(all_vars)},
-                          {id(q): k for k, q in enumerate(params)}, p)
-        limit = sys.getrecursionlimit()
-        sys.setrecursionlimit(max(limit, 20000))
-        try:
-            f = conv(objective.expr)
-            f = f if objective.sense == pyo.minimize else -f
-            # an equality's side moves into g so that its value (possibly a Param) is read
-            # at each solve, with bounds 0 = 0
-            g = [conv(c.body) - conv(c.lower) if c.equality else conv(c.body) for c in constraints]
-        finally:
-            sys.setrecursionlimit(limit)
-        g = ca.vertcat(*g) if g else ca.SX(0, 1)
-        # a variable used nowhere (e.g. a derivative at the last node) is left out, as the
-        # reference route leaves it out: it would only make the Hessian singular. Fixed
-        # variables stay, with equal bounds, so a new fixed value is read at each solve.
-        used = conv.used()
-        x = ca.vertcat(*(conv.symbols[k] for k in used))
-        t_convert = time.perf_counter()
-        solver = ca.nlpsol("solver", "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts)
-        if path is not None:
-            _save_atomic(solver, path, used)
+        with _compiling(path):  # another process making this structure's solver: wait, load it
+            solver, loaded, used = _load(path, len(params), len(constraints))
+            t_convert = time.perf_counter()
+            if solver is None:
+                solver, used, t_convert = _convert_and_create(path, all_vars, params, constraints,
+                                                              objective, opts)
     variables = [all_vars[k] for k in used]
     t_end = time.perf_counter()
     seconds = ({"structure_s": t_structure - t0, "load_s": t_end - t_structure} if loaded else
@@ -303,6 +278,65 @@ def compile_model(m: pyo.ConcreteModel, options: dict | None = None,
     return CompiledProblem(variables, params, constraints, solver, key, loaded,
                            fingerprint=fingerprint(m), options=dict(options or {}),
                            sense=1.0 if objective.sense == pyo.minimize else -1.0, seconds=seconds)
+
+
+@contextlib.contextmanager
+def _compiling(path: Path | None):
+    """Hold `path`'s lock file (flock) while its solver is loaded or made: two processes that
+    need one structure at once (batch workers, two runs sharing data/compiled) make it once, and
+    the second loads what the first saved instead of spending the same seconds again."""
+    if path is None:
+        yield
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_suffix(".lock"), "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        yield
+
+
+def _load(path: Path | None, n_params: int, n_constraints: int):
+    """(solver, True, positions of its variables) from `path` if a whole one is there for a
+    problem of this size, else (None, False, None)."""
+    if path is None or not (path.is_file() and path.with_suffix(".json").is_file()):
+        return None, False, None
+    try:
+        used = json.loads(path.with_suffix(".json").read_text())["x"]
+        solver = ca.Function.load(str(path))
+        if (solver.size1_in("x0"), solver.size1_in("p"), solver.size1_in("lbg")) != (
+                len(used), n_params, n_constraints):
+            return None, False, None  # not this model's problem after all: rebuild
+    except Exception:  # a truncated or incompatible file: rebuild it
+        return None, False, None
+    return solver, True, used
+
+
+def _convert_and_create(path: Path | None, all_vars, params, constraints, objective, opts):
+    """The problem converted to CasADi and its Ipopt solver created (and saved to `path`):
+    (solver, positions of its variables, time the conversion ended)."""
+    p = ca.SX.sym("p", len(params))
+    conv = _Converter({id(v): k for k, v in enumerate(all_vars)},
+                      {id(q): k for k, q in enumerate(params)}, p)
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 20000))
+    try:
+        f = conv(objective.expr)
+        f = f if objective.sense == pyo.minimize else -f
+        # an equality's side moves into g so that its value (possibly a Param) is read
+        # at each solve, with bounds 0 = 0
+        g = [conv(c.body) - conv(c.lower) if c.equality else conv(c.body) for c in constraints]
+    finally:
+        sys.setrecursionlimit(limit)
+    g = ca.vertcat(*g) if g else ca.SX(0, 1)
+    # a variable used nowhere (e.g. a derivative at the last node) is left out, as the
+    # reference route leaves it out: it would only make the Hessian singular. Fixed
+    # variables stay, with equal bounds, so a new fixed value is read at each solve.
+    used = conv.used()
+    x = ca.vertcat(*(conv.symbols[k] for k in used))
+    t_convert = time.perf_counter()
+    solver = ca.nlpsol("solver", "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts)
+    if path is not None:
+        _save_atomic(solver, path, used)
+    return solver, used, t_convert
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
@@ -319,8 +353,8 @@ def _save_atomic(solver, path: Path, used: list[int]) -> None:
     prefix = path.name.split("-")[0]
     for old in path.parent.glob("*.casadi"):  # solvers made by another version of model/
         if not old.name.startswith(prefix + "-"):
-            old.unlink(missing_ok=True)
-            old.with_suffix(".json").unlink(missing_ok=True)
+            for stale in (old, old.with_suffix(".json"), old.with_suffix(".lock")):
+                stale.unlink(missing_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         solver.save(str(tmp))

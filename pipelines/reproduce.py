@@ -259,9 +259,9 @@ def _study(args: argparse.Namespace) -> None:
     try:
         sims, rows, batch, scaling = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only,
                                                      scheduler=args.scheduler)
-    finally:  # drawn beside the batch
-        _collect(args, "virtual lab")
-        _collect(args, "fig3")
+    except BaseException:
+        _collect_beside_batch(args)
+        raise
     by_id = {r["sim_id"]: r for r in rows}
     print(f"  {len(sims)} simulations: {batch['solved']} solved, "
           f"{batch['cached']} from the cache, {(sims.status != 'optimal').sum()} failed{executor_note(batch)}")
@@ -269,7 +269,10 @@ def _study(args: argparse.Namespace) -> None:
         print(f"  error in {r.sim_id}: {r.message}")
     if (sims.status != "optimal").any():
         args.problems.append(f"simulations: {(sims.status != 'optimal').sum()} failed")
-    tables, figures, failed_figures = _study_results(args, sims, rows, by_id)
+    try:
+        tables, figures, failed_figures = _study_results(args, sims, rows, by_id)
+    finally:  # the side process may still be drawing them: this process went on meanwhile
+        _collect_beside_batch(args)
     if batch["solved"] == 0 and "results" in args.reused:  # nothing solved, nothing redrawn
         args.reused.add("simulations")
     args.study = {"sims": sims, **tables, "batch": batch, "scaling": scaling,
@@ -277,6 +280,12 @@ def _study(args: argparse.Namespace) -> None:
     for name, why in failed_figures.items():
         print(f"  figure {name} failed: {why}")
         args.problems.append(f"figure {name}: {why}")
+
+
+def _collect_beside_batch(args: argparse.Namespace) -> None:
+    """The figures drawn beside the batch (the virtual lab's and Figure 3)."""
+    _collect(args, "virtual lab")
+    _collect(args, "fig3")
 
 
 def _study_results(args: argparse.Namespace, sims, rows: list[dict], by_id: dict) -> tuple[dict, list, dict]:

@@ -18,6 +18,20 @@ from concurrent.futures import BrokenExecutor, Future, ProcessPoolExecutor
 from typing import Any, Callable
 
 
+#: the side process's niceness (os.nice): its work (figures, mostly) is collected only at the end
+#: of a stage, while the batch's workers, when they run beside it, are the reproduction's
+#: critical path; so it takes the CPU they leave rather than a third of it
+SIDE_NICENESS = 10
+
+
+def _lower_priority() -> None:
+    import os
+    try:
+        os.nice(SIDE_NICENESS)
+    except OSError:  # not permitted here: the same work, at the same priority
+        pass
+
+
 class SideJobError(RuntimeError):
     """A side job raised; the message is "ExceptionType: message"."""
 
@@ -50,7 +64,8 @@ class SideJobs:
                 # fork: the child starts with what this process has imported; it never needs
                 # casadi (figures, the OpenSim route), so OpenSim's libcasadi (pipelines.batch)
                 # is no matter
-                self._pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
+                self._pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"),
+                                                 initializer=_lower_priority)
             try:
                 return self._pool.submit(_captured, fn, args)
             except BrokenExecutor:  # the process died (killed, out of memory): start another

@@ -16,7 +16,7 @@ import pandas as pd
 
 from model.defaults import DEFAULT_SETTINGS, REFERENCE_SIMULATION, ModelSettings
 from pipelines.atomic import write_atomic, write_text_atomic
-from pipelines.batch import Job, run_batch, study_jobs
+from pipelines.batch import Job, merge_batch_stats, run_batch, structures_of, study_jobs
 from pipelines.executor import SchedulerUnreachable, add_scheduler_option, executor_note, make_executor
 from pipelines.statistics import simulations_table
 
@@ -102,35 +102,47 @@ def rule_from_row(settings: ModelSettings, row: dict, note: str = "",
 
 def scaled_study_settings(processed: Path, cache: Path, settings: ModelSettings = DEFAULT_SETTINGS,
                           workers: int | None = None, progress: bool = True, seed: int = 0,
-                          executor=None) -> tuple[ModelSettings, dict]:
+                          executor=None, beside: list[Job] | tuple = (),
+                          prepare: list[Job] | tuple = ()) -> tuple[ModelSettings, dict]:
     """The scaling rule applied for a study of `processed` with `settings`: its reference
     simulation solved (or taken from the cache), then s_meta and s_act from it
-    (model/cost_scaling.py)."""
+    (model/cost_scaling.py). `beside`: jobs that do not depend on the rule, run with the
+    reference (their results are cached; the report of that run is the returned dict's
+    "batch"). `prepare`: jobs whose model structures, other than the reference's, the workers
+    make meanwhile, if anything is solved (pipelines.batch.Prepare)."""
     trial, note = reference_trial(processed)
     job = reference_job(trial, settings, seed)
-    rows, _ = run_batch(processed, cache, [job], workers, progress, executor=executor)
-    return rule_from_row(settings, rows[0], note)
+    rows, stats = run_batch(processed, cache, [job, *beside], workers, progress, executor=executor,
+                            prepare=structures_of([job, *prepare])[1:])  # the reference's own is first
+    derived, info = rule_from_row(settings, rows[0], note)
+    return derived, info | {"batch": stats}
 
 
 def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None = None,
                     only: list[str] | None = None, sensitivity: bool = True,
                     progress: bool = True, settings: ModelSettings = DEFAULT_SETTINGS,
                     scheduler: str | None = None) -> tuple[pd.DataFrame, list[dict], dict, dict]:
-    """The scaling rule from its reference simulation first (`scaled_study_settings`), then the
-    batch with those constants (solved or from the cache) and paper/results/simulations.csv,
-    rewritten only when its content changed. Returns (simulations table, result rows, batch
-    stats, the scaling rule as applied: its report entries and "settings"). `scheduler`: as
+    """The scaling rule from its reference simulation first (`scaled_study_settings`), with the
+    min-activation jobs beside it (eq. 2.3 reads none of the rule's constants:
+    model.cost_scaling.settings_for_cost), then the rest of the batch with those constants
+    (solved or from the cache) and paper/results/simulations.csv, rewritten only when its
+    content changed. Returns (simulations table, result rows, batch stats of both parts, the
+    scaling rule as applied: its report entries and "settings"). `scheduler`: as
     pipelines.executor.make_executor (None: a Dask LocalCluster)."""
-    # one executor for the reference and the batch: a LocalCluster starts once (only if either
-    # has work) and grows to `workers` for the batch
+    # one executor for both parts: a LocalCluster starts once (only if either has work), sized
+    # for the whole batch
     with make_executor(workers, scheduler) as ex:
-        if hasattr(ex, "expect"):  # a LocalCluster started for the reference is the batch's
+        if hasattr(ex, "expect"):
             ex.expect(len(study_jobs(processed, sensitivity)))
-        # (running the min-activation jobs beside the reference, which they could since they do
-        # not read the rule's constants, gained nothing measurable here: 34-36 s either way)
-        settings, scaling = scaled_study_settings(processed, cache, settings, workers, progress, executor=ex)
+        before_rule = select(study_jobs(processed, sensitivity, settings=settings), only)
+        # beside the reference: the jobs that need no rule, and the other workers make the
+        # metabolic cost's model structure (the rule's constants are Params of it)
+        settings, scaling = scaled_study_settings(processed, cache, settings, workers, progress, executor=ex,
+                                                  beside=[j for j in before_rule if j.cost == "act"],
+                                                  prepare=before_rule)
         jobs = select(study_jobs(processed, sensitivity, settings=settings), only)
         rows, batch_stats = run_batch(processed, cache, jobs, workers, progress, executor=ex)
+    batch_stats = merge_batch_stats(scaling.pop("batch"), batch_stats)
     sims = simulations_table(rows, processed)
     csv = out / "results" / "simulations.csv"
     text = sims.to_csv(index=False, float_format="%.6g")

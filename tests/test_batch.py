@@ -303,3 +303,32 @@ def test_a_solver_failure_is_retried_and_an_error_is_not(lab, tmp_path, monkeypa
     assert r.status == "error" and calls == [0]
     assert r.message == "ZeroDivisionError: a bug while building the problem"
     assert "Traceback" in r.traceback and "in raising" in r.traceback
+
+
+def test_a_structure_prepared_beside_a_job_is_compiled_and_never_cached_as_a_result(lab, tmp_path):
+    """run_batch(prepare=...): beside the job, a worker makes the metabolic cost's compiled
+    solver (model.casadi_route saves it for the others); the batch reports only its jobs."""
+    job = Job("act", "isometric", "C01_isometric", "slow-fast", "act")
+    meta = Job("meta", "isometric", "C01_isometric", "slow-fast", "meta")
+    rows, st = run_batch(lab / "processed", tmp_path / "cache", [job], workers=2, progress=False,
+                         scheduler="processes", prepare=[meta])
+    assert [r["sim_id"] for r in rows] == ["act"] and rows[0]["status"] == "optimal"
+    assert st["solved"] == 1 and st["outcomes"] == {"solved": 1} and list(st["prepared"]) == ["meta"]
+    assert len(list((tmp_path / "cache").glob("*.json"))) == 1
+    # nothing to solve, nothing prepared
+    _, st2 = run_batch(lab / "processed", tmp_path / "cache", [job], workers=2, progress=False,
+                       scheduler="processes", prepare=[meta])
+    assert st2["solved"] == 0 and st2["cached"] == 1 and st2["prepared"] == {}
+
+
+def test_two_batches_report_as_one():
+    from pipelines.batch import merge_batch_stats
+    first = {"solved": 2, "cached": 0, "wall_s": 1.0, "outcomes": {"solved": 2}, "executor": "DaskExecutor",
+             "startup_s": 0.5, "solved_keys": ["a", "r"], "job_keys": ["r", "a"]}
+    second = {"solved": 1, "cached": 2, "wall_s": 2.0, "outcomes": {"failed": 1}, "executor": "DaskExecutor",
+              "startup_s": None, "solved_keys": ["m"], "job_keys": ["a", "m", "c"]}
+    merged = merge_batch_stats(first, second)
+    # "a" was solved by the first, "c" comes from the cache; the reference "r" is not a job
+    assert (merged["solved"], merged["cached"]) == (3, 1)
+    assert merged["outcomes"] == {"solved": 2, "failed": 1} and merged["wall_s"] == 3.0
+    assert merged["startup_s"] == 0.5
