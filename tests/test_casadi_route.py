@@ -136,18 +136,27 @@ def test_an_unknown_route_is_an_error(processed):
         solve(build_problem(tr, sm, "slow-fast", "act", seed=0), route="fast")
 
 
+def _changed_in_place(m, tr, sm, change, fresh_model):
+    """Solve m (compiled route), apply change(m), put the trial in again and solve it again; and
+    fresh_model, built with the change, on the reference route. Both solves of the change must
+    reach the same optimum. Returns (before, reused, fresh)."""
+    before = solve(m, route="compiled")
+    change(m)
+    set_trial(m, tr, sm, seed=0)
+    reused = solve(m, route="compiled")
+    fresh = solve(fresh_model, route="reference")
+    assert before.ok and reused.ok and fresh.ok, (before.message, reused.message, fresh.message)
+    assert abs(reused.objective - fresh.objective) < 1e-6 * abs(fresh.objective)
+    return before, reused, fresh
+
+
 def test_new_fibre_types_change_the_problem(processed):
     from model.defaults import FIBRE_COMBINATIONS
     from model.ocp import set_fibres
     tr, sm = load_inputs(processed, "C01_60rpm_13Nm")
     m = build_problem(tr, sm, "slow-fast", "meta", seed=0)
-    slow_fast = solve(m, route="compiled")
-    set_fibres(m, "mixed-mixed")
-    set_trial(m, tr, sm, seed=0)
-    reused = solve(m, route="compiled")
-    fresh = solve(build_problem(tr, sm, "mixed-mixed", "meta", seed=0), route="reference")
-    assert reused.ok and fresh.ok
-    assert abs(reused.objective - fresh.objective) < 1e-6 * abs(fresh.objective)
+    slow_fast, reused, fresh = _changed_in_place(m, tr, sm, lambda m: set_fibres(m, "mixed-mixed"),
+                                                 build_problem(tr, sm, "mixed-mixed", "meta", seed=0))
     assert abs(reused.objective - slow_fast.objective) > 1e-3 * abs(slow_fast.objective)
     assert m.fibre_list == FIBRE_COMBINATIONS["mixed-mixed"]
 
@@ -161,14 +170,10 @@ def test_new_cost_constants_change_the_problem(processed):
     from model.ocp import set_cost_constants
     tr, sm = load_inputs(processed, "C01_100rpm_13Nm")
     m = build_problem(tr, sm, "slow-fast", "meta", seed=0)
-    before = solve(m, route="compiled")
     other = replace(DEFAULT_SETTINGS.cost_constants, s_meta=0.0291, w_meta=0.95, w_act=0.05)
-    set_cost_constants(m, other)
-    set_trial(m, tr, sm, seed=0)
-    reused = solve(m, route="compiled")
-    fresh = solve(build_problem(tr, sm, "slow-fast", "meta", seed=0, cost_constants=other), route="reference")
-    assert before.ok and reused.ok and fresh.ok
-    assert abs(reused.objective - fresh.objective) < 1e-6 * abs(fresh.objective)
+    before, reused, fresh = _changed_in_place(
+        m, tr, sm, lambda m: set_cost_constants(m, other),
+        build_problem(tr, sm, "slow-fast", "meta", seed=0, cost_constants=other))
     assert abs(reused.objective - before.objective) > 1e-3 * abs(before.objective)
     assert reused.shares["meta_share"] == pytest.approx(fresh.shares["meta_share"], rel=1e-6)
     assert reused.terms["J_meta_part"] == pytest.approx(fresh.terms["J_meta_part"], rel=1e-6)
@@ -182,16 +187,13 @@ def test_the_ankle_reserve_is_switched_on_and_off_in_one_model(processed):
     from model.ocp import set_ankle_support
     tr, sm = load_inputs(processed, "C02_60rpm_44Nm")
     m = build_problem(tr, sm, "slow-fast", "act", seed=0)
-    plain = solve(m, route="compiled")
-    set_ankle_support(m, "reserve")
-    set_trial(m, tr, sm, seed=0)
-    helped = solve(m, route="compiled")
-    fresh = solve(build_problem(tr, sm, "slow-fast", "act", seed=0, ankle_support="reserve"), route="reference")
+    plain, helped, fresh = _changed_in_place(
+        m, tr, sm, lambda m: set_ankle_support(m, "reserve"),
+        build_problem(tr, sm, "slow-fast", "act", seed=0, ankle_support="reserve"))
     set_ankle_support(m, "none")
     set_trial(m, tr, sm, seed=0)
     again = solve(m, route="compiled")
-    assert plain.ok and helped.ok and fresh.ok and again.ok
-    assert abs(helped.objective - fresh.objective) < 1e-6 * abs(fresh.objective)
+    assert again.ok
     assert max(abs(v.value) for v in m.tau_res.values()) == 0.0
     assert abs(again.objective - plain.objective) < 1e-9 * abs(plain.objective)
     assert helped.objective < plain.objective  # a free actuator can only lower the cost
