@@ -28,6 +28,7 @@ import pandas as pd
 
 from model.defaults import TRICEPS_SURAE_F0
 from pipelines.atomic import write_atomic, write_text_atomic
+from pipelines.fast_csv import write_csv
 from pipelines.markersets import MarkerSet, load_marker_set
 from pipelines.processing import plausibility as PL
 from pipelines.processing import settings as P
@@ -71,7 +72,7 @@ class Report:
 
 
 def _write_trial(out: Path, name: str, grid: pd.DataFrame, meta: dict) -> None:
-    write_atomic(out / f"{name}.csv", lambda p: grid.to_csv(p, index=False, float_format="%.10g"))
+    write_atomic(out / f"{name}.csv", lambda p: write_csv(grid, p, "%.10g"))
     write_text_atomic(out / f"{name}.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
 
 
