@@ -13,7 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from model.leg import COORDINATES, Leg, forward_kinematics, joint_axes
+from model.leg import COORDINATES, Leg, Poses, forward_kinematics, joint_axes
 from pipelines.virtual_lab import settings as S
 from pipelines.virtual_lab.measured import FourierSeries, load_measured, unit_shape
 
@@ -108,6 +108,14 @@ def close_the_loop(hip: np.ndarray, hip_rotation: np.ndarray, ankle: np.ndarray,
     hip flexion, hip adduction and knee flexion, by Newton's method on all frames at once,
     started from the planar solution. Raises if any frame does not converge.
     """
+    return close_the_loop_posed(hip, hip_rotation, ankle, spindle, leg)[0]
+
+
+def close_the_loop_posed(hip: np.ndarray, hip_rotation: np.ndarray, ankle: np.ndarray,
+                         spindle: np.ndarray, leg: Leg) -> tuple[np.ndarray, Poses]:
+    """close_the_loop's coordinates and the leg's poses at them: forward_kinematics of those
+    very coordinates, computed by the last convergence check, so a caller that needs the poses
+    too (pedal angle, markers) does not compute them again."""
     n = hip.shape[0]
     flex, knee = planar_leg_angles(hip[:, :2], spindle[:, :2], ankle, leg)
     q = np.zeros((n, len(COORDINATES)))
@@ -117,7 +125,7 @@ def close_the_loop(hip: np.ndarray, hip_rotation: np.ndarray, ankle: np.ndarray,
         poses = forward_kinematics(q, leg)
         r = poses.spindle - spindle
         if np.max(np.abs(r)) < LOOP_CLOSURE_TOL_M:
-            return q
+            return q, poses
         axes = joint_axes(q, poses)
         J = np.stack([np.cross(axes[j][1], poses.spindle - axes[j][0]) for j in free], axis=-1)
         q[:, free] -= np.linalg.solve(J, r[..., None])[..., 0]
@@ -126,7 +134,12 @@ def close_the_loop(hip: np.ndarray, hip_rotation: np.ndarray, ankle: np.ndarray,
 
 def pedal_angle(q: np.ndarray, leg: Leg) -> np.ndarray:
     """Angle of the pedal (= foot x axis) above the horizontal in the sagittal plane, rad."""
-    R = forward_kinematics(q, leg).R["foot"]
+    return pedal_angle_of(forward_kinematics(q, leg))
+
+
+def pedal_angle_of(poses: Poses) -> np.ndarray:
+    """pedal_angle from the leg's poses (forward_kinematics) where the caller has them, rad."""
+    R = poses.R["foot"]
     return np.arctan2(R[:, 1, 0], R[:, 0, 0])
 
 

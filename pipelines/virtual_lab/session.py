@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from model.leg import COORDINATES, forward_kinematics
+from model.leg import COORDINATES, Poses, forward_kinematics
 from pipelines.atomic import write_atomic, write_text_atomic
 from pipelines.conditions import CONDITIONS, Condition
 from pipelines.fast_csv import write_csv
@@ -25,8 +25,8 @@ from pipelines.recordings.subject import Subject, Trial, write_subject
 from pipelines.virtual_lab import settings as S
 from pipelines.virtual_lab.cohort import Cyclist
 from pipelines.virtual_lab.dynamics import generalised_forces
-from pipelines.virtual_lab.kinematics import (CrankMotion, Sway, ankle_pattern, close_the_loop,
-                                              pedal_angle, random_sway, spindle_on_crank)
+from pipelines.virtual_lab.kinematics import (CrankMotion, Sway, ankle_pattern, close_the_loop_posed,
+                                              pedal_angle, pedal_angle_of, random_sway, spindle_on_crank)
 from pipelines.virtual_lab.markers import observe, place_markers
 from pipelines.virtual_lab.pedal_forces import (PedalProfile, cyclist_profile,
                                                 pedal_to_crank)
@@ -57,13 +57,17 @@ class PedallingTrial:
         return np.asarray(S.CRANK_CENTRE)
 
     def coordinates(self, t: np.ndarray) -> np.ndarray:
+        return self.posed(t)[0]
+
+    def posed(self, t: np.ndarray) -> tuple[np.ndarray, Poses]:
+        """Coordinates (n, 8) at times t and the leg's poses at them (close_the_loop_posed)."""
         c = self.cyclist
         theta = self.crank.angle(t)
         sway = self.sway.at(theta)
         hip = self.crank_centre + np.array(c.hip_offset) + np.array([0, 0, S.PEDAL_LATERAL_M]) + sway[:, :3]
         spindle = spindle_on_crank(theta, self.crank_centre, c.crank_length, S.PEDAL_LATERAL_M)
-        return close_the_loop(hip, sway[:, 3], ankle_pattern(theta, c.ankle_mid, c.ankle_range),
-                              spindle, c.leg)
+        return close_the_loop_posed(hip, sway[:, 3], ankle_pattern(theta, c.ankle_mid, c.ankle_range),
+                                    spindle, c.leg)
 
     def cycles_from_start(self, t: np.ndarray) -> np.ndarray:
         return (self.crank.angle(t) - self.crank.angle(0.0)) / (2 * math.pi)
@@ -72,12 +76,16 @@ class PedallingTrial:
         k = np.arange(-1, len(self.modulation_values) - 1) + 0.5
         return np.interp(self.cycles_from_start(t), k, self.modulation_values)
 
-    def pedal_forces(self, t: np.ndarray, q: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Noise-free (normal-to-crank, radial) force of the foot on the pedal at times t, N."""
-        q = self.coordinates(t) if q is None else q
+    def pedal_forces(self, t: np.ndarray, q: np.ndarray | None = None,
+                     poses: Poses | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Noise-free (normal-to-crank, radial) force of the foot on the pedal at times t, N;
+        from the coordinates q at t and their poses (forward_kinematics of q) if given."""
+        if q is None:
+            q, poses = self.posed(t)
         theta = self.crank.angle(t)
         n, tang = self.profile(theta)
-        fn, fr = pedal_to_crank(n, tang, pedal_angle(q, self.cyclist.leg), theta)
+        angle = pedal_angle(q, self.cyclist.leg) if poses is None else pedal_angle_of(poses)
+        fn, fr = pedal_to_crank(n, tang, angle, theta)
         s = self.force_scale * self.modulation(t)
         return s * fn, s * fr
 
@@ -140,8 +148,7 @@ def record_pedalling(trial: PedallingTrial, marker_set: MarkerSet, local: dict,
                      rng: np.random.Generator) -> tuple[Recording, pd.DataFrame]:
     c = trial.cyclist
     t = np.arange(trial.n_frames) / S.MARKER_RATE_HZ
-    q = trial.coordinates(t)
-    poses = forward_kinematics(q, c.leg)
+    q, poses = trial.posed(t)  # poses: forward_kinematics(q, c.leg), computed once
     markers = observe(poses, marker_set, local, rng, marker_set.labels, gaps=True)
     t_a = np.arange(trial.n_frames * int(S.ANALOG_RATE_HZ / S.MARKER_RATE_HZ)) / S.ANALOG_RATE_HZ
     fn, fr = trial.pedal_forces(t_a)
@@ -152,11 +159,11 @@ def record_pedalling(trial: PedallingTrial, marker_set: MarkerSet, local: dict,
                     analog_descriptions=ANALOG_DESCRIPTIONS, subject=c.id)
     # truth at the marker frames
     theta = trial.crank.angle(t)
-    fn_m, fr_m = trial.pedal_forces(t, q)
+    fn_m, fr_m = trial.pedal_forces(t, q, poses)
     on_foot = -force_in_ground(fn_m, fr_m, theta)
     Q = generalised_forces(trial.coordinates, t, c.leg, on_foot)
     extra = {"crank_angle_rad": theta, "crank_velocity_rad_s": trial.crank.velocity(t),
-             "pedal_angle_rad": pedal_angle(q, c.leg),
+             "pedal_angle_rad": pedal_angle_of(poses),
              "spindle_x_m": poses.spindle[:, 0], "spindle_y_m": poses.spindle[:, 1],
              "spindle_z_m": poses.spindle[:, 2],
              "pedal_force_normal_N": fn_m, "pedal_force_radial_N": fr_m}
