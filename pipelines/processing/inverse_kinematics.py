@@ -31,6 +31,21 @@ def _initial_guess(model: SubjectModel, rec: Recording) -> np.ndarray:
     return q
 
 
+def _weighted_jacobian(axes: list, pts: np.ndarray, sw: np.ndarray, unmoved: list[np.ndarray]) -> np.ndarray:
+    """d(marker position)/dq times the markers' sqrt(weight) sw (n, m, 1): (n, m, 3, 8),
+    C-ordered. Coordinate j moves a marker along its translation axis, or by axis x (marker -
+    pivot) for a rotation, unless the marker is on a segment above it (`unmoved[j]`: zero).
+    Built one coordinate at a time in a block of its own (contiguous writes), then transposed
+    once: the same products as marker by marker, so the same numbers."""
+    n, m, _ = pts.shape
+    Jt = np.empty((len(axes), n, m, 3))
+    for j, (pivot, axis) in enumerate(axes):
+        Jt[j] = axis[:, None] if pivot is None else np.cross(axis[:, None], pts - pivot[:, None])
+        Jt[j][:, unmoved[j]] = 0.0
+        Jt[j] *= sw
+    return np.moveaxis(Jt, 0, -1).copy()
+
+
 def inverse_kinematics(model: SubjectModel, rec: Recording) -> tuple[np.ndarray, np.ndarray]:
     """Coordinates q (n_frames, 8) and the RMS marker error per frame (m), for a recording
     whose markers are gap-filled (a marker still missing in a frame gets no weight there)."""
@@ -43,17 +58,13 @@ def inverse_kinematics(model: SubjectModel, rec: Recording) -> tuple[np.ndarray,
     sw = np.sqrt(w)[..., None]
     q = _initial_guess(model, rec)
     n_coord = len(COORDINATES)
+    unmoved = [np.flatnonzero([SEGMENT_COORDINATES[s] <= j for s in seg]) for j in range(n_coord)]
     for _ in range(P.IK_MAX_ITER):
         poses = forward_kinematics(q, model.leg)
         axes = joint_axes(q, poses)
         pts = np.stack([points_in_ground(poses, s, l) for s, l in zip(seg, local)], axis=1)
         r = (pts - observed) * sw                                         # (n, m, 3)
-        J = np.zeros(r.shape + (n_coord,))
-        for k, s in enumerate(seg):
-            for j in range(SEGMENT_COORDINATES[s]):
-                pivot, axis = axes[j]
-                J[:, k, :, j] = axis if pivot is None else np.cross(axis, pts[:, k] - pivot)
-        J *= sw[..., None]
+        J = _weighted_jacobian(axes, pts, sw, unmoved)
         Jf = J.reshape(q.shape[0], -1, n_coord)
         step = np.linalg.solve(np.einsum("nki,nkj->nij", Jf, Jf),
                                np.einsum("nki,nk->ni", Jf, r.reshape(q.shape[0], -1))[..., None])[..., 0]
