@@ -322,9 +322,11 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
             report.failed[f"{sid}_{label}"] = str(exc)
             del recs[label], checks.overridden[n0:]
     t0 = report.timed("read and check", t0)
+    cleaned = {}  # label: clean_markers(rec), for the calibration and then the trial itself
     for label, (trial, rec) in recs.items():
         try:
-            usable.append(clean_markers(rec))
+            cleaned[label] = clean_markers(rec)
+            usable.append(cleaned[label])
         except ValueError as exc:
             report.failed[f"{sid}_{label}"] = f"{rec.path}: {exc}"
     t0 = report.timed("filter", t0)
@@ -348,7 +350,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
         name = f"{sid}_{label}"
         n_overridden = len(checks.overridden)
         try:
-            tk = process_recording(rec, model, ms, rec.path)
+            tk = process_recording(rec, model, ms, rec.path, cleaned.get(label))
             checks.enforce(PL.check_ik_residual(tk.marker_rms_by_name, rec.path))
             t0 = report.timed("IK + ID", t0)
             index, bounds = choose_cycle(tk, rec.path)

@@ -88,9 +88,11 @@ def force_in_lab(fn: np.ndarray, fr: np.ndarray, theta: np.ndarray, circle: Cran
     return fn[:, None] * e_t + fr[:, None] * e_r
 
 
-def process_recording(rec: Recording, model: SubjectModel, ms: MarkerSet, where: str) -> TrialKinematics:
+def process_recording(rec: Recording, model: SubjectModel, ms: MarkerSet, where: str,
+                      clean: Recording | None = None) -> TrialKinematics:
+    """The trial at the marker rate; `clean` is clean_markers(rec) if the caller has it."""
     check_forces(rec, where)
-    clean = clean_markers(rec)
+    clean = clean_markers(rec) if clean is None else clean
     q, err = inverse_kinematics(model, clean)
     per_marker = {n: float(np.sqrt(np.nanmean(e**2))) for n, e in marker_errors(model, clean, q).items()}
     t = clean.marker_time
