@@ -172,10 +172,11 @@ def model_coordinates(ot: OpenSimTrial, model) -> dict[str, np.ndarray]:
     return out
 
 
-def poses_in_ground(ot: OpenSimTrial, coords: dict[str, np.ndarray]) -> dict:
+def poses_in_ground(ot: OpenSimTrial, coords: dict[str, np.ndarray], loaded=None) -> dict:
     """Per frame: rotation (n, 3, 3) and origin (n, 3) in ground of femur, tibia, talus and calcn,
-    and the two muscles' path lengths (n,), m, all by OpenSim."""
-    osim, model, state = _load_model(ot.model_path)
+    and the two muscles' path lengths (n,), m, all by OpenSim. `loaded`: _load_model of the
+    trial's model if the caller has it (its state is moved through the trial's poses)."""
+    osim, model, state = loaded or _load_model(ot.model_path)
     cs = model.getCoordinateSet()
     bodies = model.getBodySet()
     names = dict(P.OPENSIM_BODIES)
@@ -196,18 +197,20 @@ def poses_in_ground(ot: OpenSimTrial, coords: dict[str, np.ndarray]) -> dict:
     return {"frames": out, "lengths": lengths}
 
 
-def muscle_values(path: Path) -> dict[str, dict[str, float]]:
-    """F0, l0, l_ts of the route's muscles in a model, as OpenSim reads them."""
-    _, model, _ = _load_model(path)
+def muscle_values(path: Path, loaded=None) -> dict[str, dict[str, float]]:
+    """F0, l0, l_ts of the route's muscles in a model, as OpenSim reads them (`loaded`:
+    _load_model(path) if the caller has it)."""
+    _, model, _ = loaded or _load_model(path)
     ms = model.getMuscles()
     return {m: {"F0": ms.get(m).getMaxIsometricForce(), "l0": ms.get(m).getOptimalFiberLength(),
                 "l_ts": ms.get(m).getTendonSlackLength()} for m in P.OPENSIM_MUSCLES}
 
 
-def model_anthropometry(path: Path) -> dict[str, float]:
+def model_anthropometry(path: Path, loaded=None) -> dict[str, float]:
     """Body mass (sum of the bodies, kg) and height (m): acromion height above the lowest foot
-    marker in the default (standing) pose over settings.SHOULDER_HEIGHT_FRACTION."""
-    osim, model, state = _load_model(path)
+    marker in the default (standing) pose over settings.SHOULDER_HEIGHT_FRACTION (`loaded`:
+    _load_model(path) if the caller has it, its state still in the default pose)."""
+    osim, model, state = loaded or _load_model(path)
     bodies = model.getBodySet()
     mass = sum(bodies.get(i).getMass() for i in range(bodies.getSize()))
     model.realizePosition(state)
@@ -317,8 +320,8 @@ def _turning(point: np.ndarray, where: Path) -> CrankCircle:
 
 def process_opensim_trial(subject: Subject, trial: Trial) -> RouteResult:
     ot = read_opensim_trial(subject, trial)
-    _, model, _ = _load_model(ot.model_path)
-    coords = model_coordinates(ot, model)
+    loaded = _load_model(ot.model_path)  # one model for coordinates, muscles, anthropometry, poses
+    coords = model_coordinates(ot, loaded[1])
     t = ot.ik.time
     rate = 1.0 / float(np.mean(np.diff(t)))
     at = lambda x: np.stack([np.interp(t, ot.loads.time, x[:, i]) for i in range(3)], 1)  # noqa: E731
@@ -338,7 +341,9 @@ def process_opensim_trial(subject: Subject, trial: Trial) -> RouteResult:
         raise TrialError(f"{where}: no whole crank cycle in the steady part")
     steady = (cycles[0][0], cycles[-1][1])
     sel = (t >= steady[0] - 2 / rate) & (t <= steady[1] + 2 / rate)
-    pg = poses_in_ground(ot, coords)
+    # from the model's default state, before poses_in_ground moves it through the trial
+    mv, anth = muscle_values(ot.model_path, loaded), model_anthropometry(ot.model_path, loaded)
+    pg = poses_in_ground(ot, coords, loaded)
     q, leg, spread = project_leg(pg["frames"], coords[P.OPENSIM_KNEE], coords[P.OPENSIM_ANKLE],
                                  point, force, ot.model_path, sel)
     spline = CubicSpline(t, q)
@@ -356,7 +361,7 @@ def process_opensim_trial(subject: Subject, trial: Trial) -> RouteResult:
     else:
         torque = 2 * torque  # bilateral symmetry, as the virtual lab's conditions
     # muscle paths: the reference fit scaled by the scale tool's factor; its difference
-    mv, ref = muscle_values(ot.model_path), {"gasmed_r": GASMED, "tibant_r": TIBANT}
+    ref = {"gasmed_r": GASMED, "tibant_r": TIBANT}
     factors = {m: (v["l0"] + v["l_ts"]) / (ref[m].l0 + ref[m].l_ts) for m, v in mv.items()}
     scale = factors["gasmed_r"]
     from model.muscle_paths import load_paths
@@ -364,7 +369,6 @@ def process_opensim_trial(subject: Subject, trial: Trial) -> RouteResult:
     angles = {"knee_flexion": q[sel, 6], "ankle_dorsiflexion": q[sel, 7]}
     path_diff = {m: float(np.sqrt(np.mean((paths[m].scaled(scale).length(angles) - pg["lengths"][m][sel]) ** 2)))
                  for m in P.OPENSIM_MUSCLES}
-    anth = model_anthropometry(ot.model_path)
     sm = SubjectModel(subject=subject.id, mass=anth["mass_kg"], leg=leg, markers={}, weights={},
                       mtu_scale=float(scale), scale={"mtu_gasmed_r": factors["gasmed_r"],
                                                      "mtu_tibant_r": factors["tibant_r"]},
