@@ -28,6 +28,7 @@ import pandas as pd
 
 from model.defaults import TRICEPS_SURAE_F0
 from pipelines.atomic import write_atomic, write_text_atomic
+from pipelines.fast_csv import write_csv
 from pipelines.markersets import MarkerSet, load_marker_set
 from pipelines.processing import plausibility as PL
 from pipelines.processing import settings as P
@@ -71,7 +72,7 @@ class Report:
 
 
 def _write_trial(out: Path, name: str, grid: pd.DataFrame, meta: dict) -> None:
-    write_atomic(out / f"{name}.csv", lambda p: grid.to_csv(p, index=False, float_format="%.10g"))
+    write_atomic(out / f"{name}.csv", lambda p: write_csv(grid, p, "%.10g"))
     write_text_atomic(out / f"{name}.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
 
 
@@ -321,9 +322,11 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
             report.failed[f"{sid}_{label}"] = str(exc)
             del recs[label], checks.overridden[n0:]
     t0 = report.timed("read and check", t0)
+    cleaned = {}  # label: clean_markers(rec), for the calibration and then the trial itself
     for label, (trial, rec) in recs.items():
         try:
-            usable.append(clean_markers(rec))
+            cleaned[label] = clean_markers(rec)
+            usable.append(cleaned[label])
         except ValueError as exc:
             report.failed[f"{sid}_{label}"] = f"{rec.path}: {exc}"
     t0 = report.timed("filter", t0)
@@ -347,7 +350,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
         name = f"{sid}_{label}"
         n_overridden = len(checks.overridden)
         try:
-            tk = process_recording(rec, model, ms, rec.path)
+            tk = process_recording(rec, model, ms, rec.path, cleaned.get(label))
             checks.enforce(PL.check_ik_residual(tk.marker_rms_by_name, rec.path))
             t0 = report.timed("IK + ID", t0)
             index, bounds = choose_cycle(tk, rec.path)
