@@ -1,8 +1,9 @@
 """Tables of numbers to CSV, byte for byte as pandas writes them, about ten times faster.
 
 `df.to_csv(path, index=False, float_format="%.10g")` formats every value through a Python
-lambda of pandas' (`float_format % value`, one call per value); the virtual lab's truth and the
-processed trials are mostly such tables, and formatting them was a tenth of each stage's CPU.
+lambda of pandas' (`float_format % value`, one call per value); the virtual lab's truth, the
+processed trials and the simulations' time series (the batch's cache) are mostly such tables,
+and formatting them was a tenth of each stage's CPU.
 `write_csv` formats a whole row with one `%` operation instead: the same `%` of the same float
 values (np.float64 is a float), so the same text. Processed trials feed the simulation cache keys
 byte for byte, so anything this fast path does not copy exactly is handed to pandas: a column
