@@ -134,12 +134,23 @@ def fig3(out_dir: Path = DEFAULT_OUT, processed: Path | None = None) -> list[Pat
     return save_figure(fig, data, out_dir, "fig3")
 
 
+def _isometric_trial(processed: Path) -> str:
+    """The first processed trial (by path) that is not pedalling, found from the trials'
+    metadata alone (reading every trial's grid cost more than the rest of Figure 4's data)."""
+    import json
+    for csv in sorted(Path(processed).glob("*/*.csv")):
+        meta = csv.with_suffix(".json")
+        if meta.is_file() and json.loads(meta.read_text()).get("task") != "pedalling":
+            return csv.stem
+    raise FileNotFoundError(f"{processed}: no processed isometric trial; run python -m pipelines.process")
+
+
 def fig4_data(processed: Path, seed: int = 0, rows: dict | None = None) -> pd.DataFrame:
     """Isometric-task activations of the two plantarflexor fibres, both combinations and costs:
     from the batch's results when given (`rows`, by sim_id), otherwise solved here."""
     from model.defaults import FIBRE_COMBINATIONS
     from pipelines.simulate import simulate
-    trial = next(t.name for t in load_processed(processed) if not t.is_pedalling)
+    trial = _isometric_trial(processed)
     out = []
     for cost in ("meta", "act"):
         for combo, types in FIBRE_COMBINATIONS.items():

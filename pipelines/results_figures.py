@@ -23,6 +23,12 @@ def _crank_deg(processed: Path, trial: str) -> np.ndarray:
     return np.degrees(tr.grid.crank_angle_rad.to_numpy())
 
 
+def _crank_deg_of(processed: Path, trials) -> dict[str, np.ndarray]:
+    """Crank angles (deg) of each trial, each processed trial read once (a figure's simulations
+    share trials: Figure 5 has 72 simulations of 18 trials)."""
+    return {trial: _crank_deg(processed, trial) for trial in dict.fromkeys(trials)}
+
+
 def _ok(sims, **kw):
     d = sims[sims.status == "optimal"]
     for k, v in kw.items():
@@ -72,7 +78,11 @@ def fig2(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
     return save_figure(fig, data, out_dir, "fig2")
 
 
-def _pictograms(ax_row, processed: Path, trial: str, angles=(0, 90, 180, 270)) -> None:
+#: crank angles (deg) of Figure 5's leg pictograms
+PICTOGRAM_ANGLES = (0, 90, 180, 270)
+
+
+def _pictograms(ax_row, processed: Path, trial: str, angles=PICTOGRAM_ANGLES) -> None:
     tr = load_trial(processed / trial.split("_")[0] / f"{trial}.csv")
     sm = SubjectModel.from_json((processed / trial.split("_")[0] / tr.meta["model_file"]).read_text())
     q = tr.arrays()[0]
@@ -96,9 +106,10 @@ def fig5(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
     """Plantarflexor fibre activations over the crank cycle, mean +/- s.d. of the cyclists."""
     d = _ok(sims, task="pedalling")
     recs = []
+    crank = _crank_deg_of(processed, (rows[sid]["trial"] for sid in d.sim_id))
     for _, r in d.iterrows():
         s = pd.read_csv(rows[r.sim_id]["series_file"])
-        th = _crank_deg(processed, rows[r.sim_id]["trial"])
+        th = crank[rows[r.sim_id]["trial"]]
         for unit, ftype in (("pf1", r.pf1_type), ("pf2", r.pf2_type)):
             recs.append(pd.DataFrame({"condition": r.condition, "cyclist": r.cyclist, "cost": r.cost,
                                       "fibres": r.fibres, "unit": unit, "fibre_type": ftype,
@@ -107,9 +118,9 @@ def fig5(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
     conds = [c for c in CONDITION_ORDER if c in set(data.condition)]
     fig = plt.figure(figsize=(9, 2.0 * len(conds) + 1.4))
     gs = fig.add_gridspec(len(conds) + 1, 8, height_ratios=[0.7] + [1] * len(conds))
-    for half in range(2):
-        _pictograms([fig.add_subplot(gs[0, 4 * half + i]) for i in range(4)], processed,
-                    d[(d.condition == conds[0])].iloc[0].sim_id.rsplit("_", 2)[0])
+    # the same four poses above each cost's column (the trial read once)
+    _pictograms([fig.add_subplot(gs[0, i]) for i in range(8)], processed,
+                d[(d.condition == conds[0])].iloc[0].sim_id.rsplit("_", 2)[0], PICTOGRAM_ANGLES * 2)
     for k, c in enumerate(conds):
         for j, cost in enumerate(("meta", "act")):
             ax = fig.add_subplot(gs[k + 1, 4 * j:4 * j + 4])
