@@ -28,10 +28,11 @@ StageFn = tuple[str, Callable[[argparse.Namespace], None]]
 PROCESSING_CODE = ("pipelines.process", "pipelines.process_opensim", "pipelines.velocity_at_peak_force")
 VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.__main__", "pipelines.virtual_lab.figure")
 FIGURES_CODE = ("pipelines.figures",)
-RESULTS_CODE = ("pipelines.study",)
-#: the result figures drawn beside (pipelines.side_jobs) while this process draws the others:
-#: about half the drawing time (measured with cProfile: fig5 and fig4 against fig2, fig6, fig7,
-#: the real cyclist's, and the statistics)
+RESULTS_CODE = ("pipelines.study", "pipelines.figure_jobs")
+#: the result figures are drawn beside (pipelines.figure_jobs), on both cores while this process
+#: computes the statistics: these in a forked copy of the side process, the others in the side
+#: process itself; about half the drawing CPU each (measured: fig5 and fig4 against fig2, fig6,
+#: fig7 and the real cyclist's)
 BESIDE_FIGURES = ("fig5", "fig4")
 
 
@@ -295,17 +296,16 @@ def _study_results(args: argparse.Namespace, sims, rows: list[dict], by_id: dict
         return pickle.loads(tables_file.read_bytes()), [Path(p) for p in record["figures"]], {}
     stage.begin()
     from pipelines.atomic import write_atomic
-    from pipelines.study import STUDY_FIGURES, study_figures, study_statistics
-    beside = _side(args).submit(study_figures, sims, by_id, args.processed, args.out, BESIDE_FIGURES)
+    from pipelines.figure_jobs import draw_study_figures
+    from pipelines.study import STUDY_FIGURES, study_statistics
+    side = _side(args)
+    halves = (BESIDE_FIGURES, tuple(n for n in STUDY_FIGURES if n not in BESIDE_FIGURES)) if side.enabled else None
+    beside = side.submit(draw_study_figures, sims, by_id, args.processed, args.out, halves)
     tables = study_statistics(sims, args.out)
-    here = tuple(n for n in STUDY_FIGURES if n not in BESIDE_FIGURES)
-    figures, failed = study_figures(sims, by_id, args.processed, args.out, here)
     try:
-        more, more_failed = args.side.result(beside)
-    except SideJobError as exc:  # the side process itself failed: every figure it had is missing
-        more, more_failed = [], {n: str(exc) for n in BESIDE_FIGURES}
-    figures += more
-    failed = {n: (failed | more_failed)[n] for n in STUDY_FIGURES if n in failed or n in more_failed}
+        figures, failed = side.result(beside)
+    except SideJobError as exc:  # the side process itself failed: every figure is missing
+        figures, failed = [], {n: str(exc) for n in STUDY_FIGURES}
     if not failed:  # a figure that failed is tried again next time
         write_atomic(tables_file, lambda p: p.write_bytes(pickle.dumps(tables)))
         stage.done([args.out / "tables", tables_file, *figures], {"figures": [str(p) for p in figures]})

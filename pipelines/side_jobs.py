@@ -11,8 +11,11 @@ process, with the same result. A job's exception comes back as `SideJobError` na
 from __future__ import annotations
 
 import contextlib
+import gc
 import io
 import multiprocessing as mp
+import os
+import pickle
 import sys
 from concurrent.futures import BrokenExecutor, Future, ProcessPoolExecutor
 from typing import Any, Callable
@@ -31,6 +34,52 @@ def _captured(fn: Callable, args: tuple) -> tuple[Any, str, str, str | None]:
         except Exception as exc:  # noqa: BLE001 - reported by the main line, like a stage's
             value, error = None, f"{type(exc).__name__}: {exc}"
     return value, out.getvalue(), err.getvalue(), error
+
+
+def in_two(first: Callable[[], Any], second: Callable[[], Any],
+           if_first_failed: Callable[[str], Any]) -> tuple[Any, Any]:
+    """(first(), second()): first() in a forked copy of this process while second() runs here,
+    so a side job uses both cores once the main line waits for it. The copy starts with all
+    this process has imported and warmed up (matplotlib, its fonts and mathtext: about 0.8 s
+    of CPU that a process of its own would pay again). What first() printed is printed here.
+    If first() raised or its copy died, its value is if_first_failed("Type: message", as
+    SideJobs reports a job); second() raising propagates once the copy has ended. Only for a
+    process without threads (the side process), and only where fork exists."""
+    if not hasattr(os, "fork"):
+        value, out, err, error = _captured(first, ())
+        sys.stdout.write(out)
+        sys.stderr.write(err)
+        return (value if error is None else if_first_failed(error)), second()
+    read_end, write_end = os.pipe()
+    # the collector writes to every object it visits, which would copy most of both processes'
+    # shared pages: what exists now is left out of collections until the copy has ended
+    gc.freeze()
+    pid = os.fork()
+    if pid == 0:  # the copy: send (value, stdout, stderr, error) and end without cleanup
+        code = 0
+        try:
+            os.close(read_end)
+            with os.fdopen(write_end, "wb") as pipe:
+                pipe.write(pickle.dumps(_captured(first, ())))
+        except BaseException:  # noqa: BLE001 - interrupted, or a value that cannot be pickled
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(write_end)
+    try:
+        mine = second()
+    finally:  # read before waiting: the copy blocks on a full pipe until it is read
+        with os.fdopen(read_end, "rb") as pipe:
+            sent = pipe.read()
+        _, status = os.waitpid(pid, 0)
+        gc.unfreeze()
+    if not sent:
+        return if_first_failed(f"SideJobError: the forked copy of the side process died "
+                               f"(wait status {status})"), mine
+    value, out, err, error = pickle.loads(sent)
+    sys.stdout.write(out)
+    sys.stderr.write(err)
+    return (value if error is None else if_first_failed(error)), mine
 
 
 class SideJobs:
