@@ -58,14 +58,14 @@ def test_the_bar_figures_bars_are_seaborns_barplot_pixel_for_pixel():
     palette = {"s1": "#D55E00", "s2": "#0072B2", "s3": "#009E73", "s4": "#CC79A7"}
 
     def png(draw) -> np.ndarray:
-        fig, ax = plt.subplots(figsize=(4, 3))
+        fig, ax = plt.subplots(figsize=(6, 4))
         draw(ax)
         ax.set_xticks(range(len(order)))
         ax.set_xticklabels(order)
         ax.set_xlabel("")
         ax.set_ylabel("")
         buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=100)
+        fig.savefig(buf, format="png", dpi=200)
         plt.close(fig)
         return np.asarray(Image.open(buf))
 
