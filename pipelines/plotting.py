@@ -41,9 +41,20 @@ def combination_colour(name: str) -> str:
 PNG_COMPRESS_LEVEL = 3
 
 
+def _without_placeholder_layout(fig: plt.Figure) -> None:
+    """Drop the layout engine that fig.tight_layout() leaves behind. It adjusts nothing
+    (matplotlib's PlaceHolderLayoutEngine), but savefig takes any layout engine as a reason to
+    draw the whole figure once more before drawing it into the file: a third of each PNG's and
+    PDF's CPU, for the same pixels."""
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        fig.set_layout_engine(None)
+
+
 def save_figure(fig: plt.Figure, data: pd.DataFrame, out_dir: Path, stem: str) -> list[Path]:
     """Write `stem`.png (200 dpi), `stem`.pdf (vector) and `stem`.csv (the tidy data behind it)."""
     out_dir = Path(out_dir)
+    _without_placeholder_layout(fig)
     png = {"compress_level": PNG_COMPRESS_LEVEL}
     paths = [
         write_atomic(out_dir / f"{stem}.png", lambda p: fig.savefig(p, format="png", dpi=200, pil_kwargs=png)),

@@ -75,3 +75,20 @@ def test_the_bar_figures_bars_are_seaborns_barplot_pixel_for_pixel():
     ours = png(lambda ax: _bars(ax, data, "condition", "value", "series", order, hue_order, palette))
     assert theirs.shape == ours.shape
     assert (theirs != ours).any(axis=-1).sum() == 0
+
+
+def test_save_figure_draws_a_tight_laid_out_figure_once_per_file(tmp_path, monkeypatch):
+    """fig.tight_layout() leaves a layout engine that adjusts nothing; savefig would take it as
+    a reason to draw the whole figure once more before each file (pipelines.plotting drops it)."""
+    import matplotlib.figure
+
+    from pipelines.plotting import plt, save_figure
+    draws = []
+    draw = matplotlib.figure.Figure.draw
+    monkeypatch.setattr(matplotlib.figure.Figure, "draw", lambda self, r: draws.append(1) or draw(self, r))
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    fig.tight_layout()
+    paths = save_figure(fig, pd.DataFrame({"x": [0, 1]}), tmp_path, "f")
+    assert [p.name for p in paths] == ["f.png", "f.pdf", "f.csv"]
+    assert len(draws) == 2  # the PNG's and the PDF's
