@@ -1,6 +1,6 @@
 """Shared figure style: one seaborn theme and one colour per fibre type in every figure, and
-atomic PNG/PDF/CSV output. Statistical figures (bars with error bars over cyclists) use seaborn;
-line figures use matplotlib under the same theme."""
+atomic PNG/PDF/CSV output. Every figure is drawn with matplotlib under that theme; the bar
+figures draw their bars as seaborn's barplot does (pipelines.results_figures._bars)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -36,11 +36,28 @@ def combination_colour(name: str) -> str:
     return COMBINATION_COLOURS.get(name, FALLBACK_COLOUR)
 
 
+#: zlib level of the PNGs: 3 instead of Pillow's 6 encodes a 200-dpi figure about a quarter
+#: faster (measured: 0.16 -> 0.12 s for Figure 5) for files about 9 % larger; the pixels are the same
+PNG_COMPRESS_LEVEL = 3
+
+
+def _without_placeholder_layout(fig: plt.Figure) -> None:
+    """Drop the layout engine that fig.tight_layout() leaves behind. It adjusts nothing
+    (matplotlib's PlaceHolderLayoutEngine), but savefig takes any layout engine as a reason to
+    draw the whole figure once more before drawing it into the file: a third of each PNG's and
+    PDF's CPU, for the same pixels."""
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        fig.set_layout_engine(None)
+
+
 def save_figure(fig: plt.Figure, data: pd.DataFrame, out_dir: Path, stem: str) -> list[Path]:
     """Write `stem`.png (200 dpi), `stem`.pdf (vector) and `stem`.csv (the tidy data behind it)."""
     out_dir = Path(out_dir)
+    _without_placeholder_layout(fig)
+    png = {"compress_level": PNG_COMPRESS_LEVEL}
     paths = [
-        write_atomic(out_dir / f"{stem}.png", lambda p: fig.savefig(p, format="png", dpi=200)),
+        write_atomic(out_dir / f"{stem}.png", lambda p: fig.savefig(p, format="png", dpi=200, pil_kwargs=png)),
         write_atomic(out_dir / f"{stem}.pdf", lambda p: fig.savefig(p, format="pdf")),
         write_atomic(out_dir / f"{stem}.csv", lambda p: data.to_csv(p, index=False)),
     ]

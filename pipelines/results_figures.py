@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from model.leg import forward_kinematics
-from pipelines.plotting import combination_colour, fibre_colour, plt, save_figure, sns
+from pipelines.plotting import combination_colour, fibre_colour, plt, save_figure
 from pipelines.processed import load_trial
 from pipelines.processing.calibration import SubjectModel
 from pipelines.statistics import CONDITION_ORDER
@@ -21,6 +21,12 @@ def _series(sims: pd.DataFrame, rows: dict) -> dict[str, pd.DataFrame]:
 def _crank_deg(processed: Path, trial: str) -> np.ndarray:
     tr = load_trial(processed / trial.split("_")[0] / f"{trial}.csv")
     return np.degrees(tr.grid.crank_angle_rad.to_numpy())
+
+
+def _crank_deg_of(processed: Path, trials) -> dict[str, np.ndarray]:
+    """Crank angles (deg) of each trial, each processed trial read once (a figure's simulations
+    share trials: Figure 5 has 72 simulations of 18 trials)."""
+    return {trial: _crank_deg(processed, trial) for trial in dict.fromkeys(trials)}
 
 
 def _ok(sims, **kw):
@@ -72,7 +78,11 @@ def fig2(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
     return save_figure(fig, data, out_dir, "fig2")
 
 
-def _pictograms(ax_row, processed: Path, trial: str, angles=(0, 90, 180, 270)) -> None:
+#: crank angles (deg) of Figure 5's leg pictograms
+PICTOGRAM_ANGLES = (0, 90, 180, 270)
+
+
+def _pictograms(ax_row, processed: Path, trial: str, angles=PICTOGRAM_ANGLES) -> None:
     tr = load_trial(processed / trial.split("_")[0] / f"{trial}.csv")
     sm = SubjectModel.from_json((processed / trial.split("_")[0] / tr.meta["model_file"]).read_text())
     q = tr.arrays()[0]
@@ -96,9 +106,10 @@ def fig5(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
     """Plantarflexor fibre activations over the crank cycle, mean +/- s.d. of the cyclists."""
     d = _ok(sims, task="pedalling")
     recs = []
+    crank = _crank_deg_of(processed, (rows[sid]["trial"] for sid in d.sim_id))
     for _, r in d.iterrows():
         s = pd.read_csv(rows[r.sim_id]["series_file"])
-        th = _crank_deg(processed, rows[r.sim_id]["trial"])
+        th = crank[rows[r.sim_id]["trial"]]
         for unit, ftype in (("pf1", r.pf1_type), ("pf2", r.pf2_type)):
             recs.append(pd.DataFrame({"condition": r.condition, "cyclist": r.cyclist, "cost": r.cost,
                                       "fibres": r.fibres, "unit": unit, "fibre_type": ftype,
@@ -107,9 +118,9 @@ def fig5(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
     conds = [c for c in CONDITION_ORDER if c in set(data.condition)]
     fig = plt.figure(figsize=(9, 2.0 * len(conds) + 1.4))
     gs = fig.add_gridspec(len(conds) + 1, 8, height_ratios=[0.7] + [1] * len(conds))
-    for half in range(2):
-        _pictograms([fig.add_subplot(gs[0, 4 * half + i]) for i in range(4)], processed,
-                    d[(d.condition == conds[0])].iloc[0].sim_id.rsplit("_", 2)[0])
+    # the same four poses above each cost's column (the trial read once)
+    _pictograms([fig.add_subplot(gs[0, i]) for i in range(8)], processed,
+                d[(d.condition == conds[0])].iloc[0].sim_id.rsplit("_", 2)[0], PICTOGRAM_ANGLES * 2)
     for k, c in enumerate(conds):
         for j, cost in enumerate(("meta", "act")):
             ax = fig.add_subplot(gs[k + 1, 4 * j:4 * j + 4])
@@ -145,8 +156,50 @@ SECOND_HATCH = "//"
 COST_NAMES = {"meta": "min-metabolic-activation", "act": "min-activation"}
 
 
+#: the bars' look: seaborn's barplot defaults (0.13: width 0.8 per category, colours at 75 %
+#: saturation, error bars in grey .26) with caps 0.15 of a category wide and error lines 1 pt
+BAR_WIDTH, BAR_SATURATION, CAP_WIDTH, ERROR_COLOUR, ERROR_LINEWIDTH = 0.8, 0.75, 0.15, ".26", 1.0
+
+
+def _desaturated(colour: str, share: float) -> tuple[float, float, float]:
+    """`colour` with its HLS saturation times `share` (seaborn.desaturate)."""
+    import colorsys
+    from matplotlib.colors import to_rgb
+    h, l, s = colorsys.rgb_to_hls(*to_rgb(colour))
+    return colorsys.hls_to_rgb(h, l, s * share)
+
+
+def _bars(ax, data: pd.DataFrame, x: str, y: str, hue: str, order: list[str], hue_order: list[str],
+          palette: dict[str, str]) -> None:
+    """Bars of the mean of `y` per category `x` (in `order`) and `hue` level (side by side, in
+    `hue_order`), error bars +/- one s.d. (ddof 1; none for one value), drawn as seaborn's
+    barplot(errorbar="sd", capsize=CAP_WIDTH) draws them, with matplotlib alone (seaborn's
+    aggregation and categorical machinery cost more than the rest of the figure). One bar
+    container per hue level, empty if the level has no data here (_hatch relies on it)."""
+    position = {c: k for k, c in enumerate(order)}
+    d = data[data[x].isin(position)]
+    width = BAR_WIDTH / len(hue_order)
+    cap = CAP_WIDTH / len(hue_order) / 2
+    for k, level in enumerate(hue_order):
+        g = d[d[hue] == level]
+        # per category as seaborn computes it (Series.mean, Series.std), in the same float order
+        stats = [(code, v.mean(), v.std()) for code, v in g.groupby(g[x].map(position))[y]]
+        centre = np.array([code for code, _, _ in stats], float) + (
+            width * k + width / 2 - width * len(hue_order) / 2)
+        edge = centre - width / 2
+        colour = _desaturated(palette[level], BAR_SATURATION)
+        ax.bar(x=edge, height=np.array([m for _, m, _ in stats]), width=(centre + width / 2) - edge,
+               align="edge", color=colour, facecolor=colour)
+        for c, (_, m, sd) in zip(centre, stats):
+            lo, hi = m - sd, m + sd
+            ax.plot([c - cap, c + cap, np.nan, c, c, np.nan, c - cap, c + cap],
+                    [lo, lo, np.nan, lo, hi, np.nan, hi, hi], color=ERROR_COLOUR, linewidth=ERROR_LINEWIDTH)
+    ax.xaxis.grid(False)
+    ax.set_xlim(-0.5, len(order) - 0.5, auto=None)
+
+
 def _hatch(ax, hatched: list[bool]) -> None:
-    """Hatch the bars of the hue levels flagged in `hatched` (seaborn draws one container per level)."""
+    """Hatch the bars of the hue levels flagged in `hatched` (_bars draws one container per level)."""
     for container, h in zip(ax.containers, hatched):
         for bar in getattr(container, "patches", container):
             bar.set_hatch(SECOND_HATCH if h else "")
@@ -179,7 +232,7 @@ def _condition_order(conditions) -> list[str]:
 
 def fig6(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list[Path]:
     """Mean plantarflexor fibre activation per condition, bars = mean over cyclists, error bars
-    = s.d. over cyclists (seaborn)."""
+    = s.d. over cyclists (_bars)."""
     long = _activation_long(sims)
     conds = _condition_order(long.condition)
     series = [s for s in ("slow-fast: pf1 (slow)", "slow-fast: pf2 (fast)", "mixed-mixed: pf1 (mixed)",
@@ -190,9 +243,7 @@ def fig6(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
     for ax, cost in zip(axes, ("meta", "act")):
         g = long[long.cost == cost]
-        sns.barplot(data=g, x="condition", y="activation", hue="series", order=conds, hue_order=series,
-                    palette=palette, errorbar="sd", capsize=0.15, err_kws={"linewidth": 1}, ax=ax,
-                    legend=False)
+        _bars(ax, g, "condition", "activation", "series", conds, series, palette)
         _hatch(ax, hatched)
         ax.set_title(f"({'ab'[list(axes).index(ax)]}) {COST_NAMES[cost]}", loc="left", fontsize=10)
         ax.set_xticks(range(len(conds)))
@@ -209,7 +260,7 @@ def fig6(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
 
 def fig7(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list[Path]:
     """Total plantarflexor metabolic cost per condition (pedalling, J/kg/m) and of the isometric
-    task (J/kg), by fibre combination and cost; error bars = s.d. over cyclists (seaborn)."""
+    task (J/kg), by fibre combination and cost; error bars = s.d. over cyclists (_bars)."""
     d = _ok(sims)
     d = d[d.task != "sensitivity"].copy()
     d["series"] = d.fibres + ", " + d.cost.map(COST_NAMES).fillna(d.cost)
@@ -223,9 +274,7 @@ def fig7(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
         if not len(data):
             ax.set_axis_off()
             continue
-        sns.barplot(data=data, x="condition", y="metabolic_cost", hue="series", order=order,
-                    hue_order=series, palette=palette, errorbar="sd", capsize=0.15,
-                    err_kws={"linewidth": 1}, ax=ax, legend=False)
+        _bars(ax, data, "condition", "metabolic_cost", "series", order, series, palette)
         _hatch(ax, hatched)
         ax.set_xlabel("")
         ax.set_xticks(range(len(order)))
