@@ -1,6 +1,6 @@
 """Shared figure style: one seaborn theme and one colour per fibre type in every figure, and
-atomic PNG/PDF/CSV output. Every figure is drawn with matplotlib under that theme; the bar
-figures draw their bars as seaborn's barplot does (pipelines.results_figures._bars)."""
+atomic PNG/PDF/CSV output. Statistical figures (bars with error bars over cyclists) use seaborn;
+line figures use matplotlib under the same theme."""
 from __future__ import annotations
 
 from pathlib import Path

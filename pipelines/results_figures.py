@@ -199,7 +199,7 @@ def _bars(ax, data: pd.DataFrame, x: str, y: str, hue: str, order: list[str], hu
 
 
 def _hatch(ax, hatched: list[bool]) -> None:
-    """Hatch the bars of the hue levels flagged in `hatched` (_bars draws one container per level)."""
+    """Hatch the bars of the hue levels flagged in `hatched` (seaborn draws one container per level)."""
     for container, h in zip(ax.containers, hatched):
         for bar in getattr(container, "patches", container):
             bar.set_hatch(SECOND_HATCH if h else "")
@@ -232,7 +232,7 @@ def _condition_order(conditions) -> list[str]:
 
 def fig6(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list[Path]:
     """Mean plantarflexor fibre activation per condition, bars = mean over cyclists, error bars
-    = s.d. over cyclists (_bars)."""
+    = s.d. over cyclists (seaborn)."""
     long = _activation_long(sims)
     conds = _condition_order(long.condition)
     series = [s for s in ("slow-fast: pf1 (slow)", "slow-fast: pf2 (fast)", "mixed-mixed: pf1 (mixed)",
@@ -260,7 +260,7 @@ def fig6(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
 
 def fig7(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list[Path]:
     """Total plantarflexor metabolic cost per condition (pedalling, J/kg/m) and of the isometric
-    task (J/kg), by fibre combination and cost; error bars = s.d. over cyclists (_bars)."""
+    task (J/kg), by fibre combination and cost; error bars = s.d. over cyclists (seaborn)."""
     d = _ok(sims)
     d = d[d.task != "sensitivity"].copy()
     d["series"] = d.fibres + ", " + d.cost.map(COST_NAMES).fillna(d.cost)

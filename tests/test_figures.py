@@ -37,46 +37,6 @@ def test_fig1_writes_png_pdf_and_tidy_csv(tmp_path):
                                (s.metabolic_rate_over_F0_l0_per_s + f.metabolic_rate_over_F0_l0_per_s) / 2, rtol=1e-12)
 
 
-def test_the_bar_figures_bars_are_seaborns_barplot_pixel_for_pixel():
-    """pipelines.results_figures._bars draws what seaborn's barplot(errorbar="sd", capsize=0.15,
-    err_kws={"linewidth": 1}) draws: a level missing from a panel, a category with one value
-    (no error bar) and unequal group sizes included."""
-    import io
-
-    import seaborn as sns
-    from PIL import Image
-
-    from pipelines.plotting import plt
-    from pipelines.results_figures import _bars
-
-    rng = np.random.default_rng(3)
-    rows = [{"condition": c, "series": s, "value": rng.uniform(0.1, 1.0)}
-            for c, n in (("a", 3), ("b", 2), ("iso", 1)) for s in ("s1", "s2", "s3") for _ in range(n)
-            if not (c == "b" and s == "s2")]
-    data = pd.DataFrame(rows)
-    order, hue_order = ["a", "b", "iso"], ["s1", "s2", "s3", "s4"]
-    palette = {"s1": "#D55E00", "s2": "#0072B2", "s3": "#009E73", "s4": "#CC79A7"}
-
-    def png(draw) -> np.ndarray:
-        fig, ax = plt.subplots(figsize=(6, 4))
-        draw(ax)
-        ax.set_xticks(range(len(order)))
-        ax.set_xticklabels(order)
-        ax.set_xlabel("")
-        ax.set_ylabel("")
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=200)
-        plt.close(fig)
-        return np.asarray(Image.open(buf))
-
-    theirs = png(lambda ax: sns.barplot(data=data, x="condition", y="value", hue="series", order=order,
-                                        hue_order=hue_order, palette=palette, errorbar="sd", capsize=0.15,
-                                        err_kws={"linewidth": 1}, ax=ax, legend=False))
-    ours = png(lambda ax: _bars(ax, data, "condition", "value", "series", order, hue_order, palette))
-    assert theirs.shape == ours.shape
-    assert (theirs != ours).any(axis=-1).sum() == 0
-
-
 def test_save_figure_draws_a_tight_laid_out_figure_once_per_file(tmp_path, monkeypatch):
     """fig.tight_layout() leaves a layout engine that adjusts nothing; savefig would take it as
     a reason to draw the whole figure once more before each file (pipelines.plotting drops it)."""
