@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from model.leg import forward_kinematics
-from pipelines.plotting import combination_colour, fibre_colour, plt, save_figure
+from pipelines.plotting import combination_colour, fibre_colour, plt, save_figure, sns
 from pipelines.processed import load_trial
 from pipelines.processing.calibration import SubjectModel
 from pipelines.statistics import CONDITION_ORDER
@@ -156,48 +156,6 @@ SECOND_HATCH = "//"
 COST_NAMES = {"meta": "min-metabolic-activation", "act": "min-activation"}
 
 
-#: the bars' look: seaborn's barplot defaults (0.13: width 0.8 per category, colours at 75 %
-#: saturation, error bars in grey .26) with caps 0.15 of a category wide and error lines 1 pt
-BAR_WIDTH, BAR_SATURATION, CAP_WIDTH, ERROR_COLOUR, ERROR_LINEWIDTH = 0.8, 0.75, 0.15, ".26", 1.0
-
-
-def _desaturated(colour: str, share: float) -> tuple[float, float, float]:
-    """`colour` with its HLS saturation times `share` (seaborn.desaturate)."""
-    import colorsys
-    from matplotlib.colors import to_rgb
-    h, l, s = colorsys.rgb_to_hls(*to_rgb(colour))
-    return colorsys.hls_to_rgb(h, l, s * share)
-
-
-def _bars(ax, data: pd.DataFrame, x: str, y: str, hue: str, order: list[str], hue_order: list[str],
-          palette: dict[str, str]) -> None:
-    """Bars of the mean of `y` per category `x` (in `order`) and `hue` level (side by side, in
-    `hue_order`), error bars +/- one s.d. (ddof 1; none for one value), drawn as seaborn's
-    barplot(errorbar="sd", capsize=CAP_WIDTH) draws them, with matplotlib alone (seaborn's
-    aggregation and categorical machinery cost more than the rest of the figure). One bar
-    container per hue level, empty if the level has no data here (_hatch relies on it)."""
-    position = {c: k for k, c in enumerate(order)}
-    d = data[data[x].isin(position)]
-    width = BAR_WIDTH / len(hue_order)
-    cap = CAP_WIDTH / len(hue_order) / 2
-    for k, level in enumerate(hue_order):
-        g = d[d[hue] == level]
-        # per category as seaborn computes it (Series.mean, Series.std), in the same float order
-        stats = [(code, v.mean(), v.std()) for code, v in g.groupby(g[x].map(position))[y]]
-        centre = np.array([code for code, _, _ in stats], float) + (
-            width * k + width / 2 - width * len(hue_order) / 2)
-        edge = centre - width / 2
-        colour = _desaturated(palette[level], BAR_SATURATION)
-        ax.bar(x=edge, height=np.array([m for _, m, _ in stats]), width=(centre + width / 2) - edge,
-               align="edge", color=colour, facecolor=colour)
-        for c, (_, m, sd) in zip(centre, stats):
-            lo, hi = m - sd, m + sd
-            ax.plot([c - cap, c + cap, np.nan, c, c, np.nan, c - cap, c + cap],
-                    [lo, lo, np.nan, lo, hi, np.nan, hi, hi], color=ERROR_COLOUR, linewidth=ERROR_LINEWIDTH)
-    ax.xaxis.grid(False)
-    ax.set_xlim(-0.5, len(order) - 0.5, auto=None)
-
-
 def _hatch(ax, hatched: list[bool]) -> None:
     """Hatch the bars of the hue levels flagged in `hatched` (seaborn draws one container per level)."""
     for container, h in zip(ax.containers, hatched):
@@ -243,7 +201,9 @@ def fig6(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
     for ax, cost in zip(axes, ("meta", "act")):
         g = long[long.cost == cost]
-        _bars(ax, g, "condition", "activation", "series", conds, series, palette)
+        sns.barplot(data=g, x="condition", y="activation", hue="series", order=conds, hue_order=series,
+                    palette=palette, errorbar="sd", capsize=0.15, err_kws={"linewidth": 1}, ax=ax,
+                    legend=False)
         _hatch(ax, hatched)
         ax.set_title(f"({'ab'[list(axes).index(ax)]}) {COST_NAMES[cost]}", loc="left", fontsize=10)
         ax.set_xticks(range(len(conds)))
@@ -274,7 +234,9 @@ def fig7(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
         if not len(data):
             ax.set_axis_off()
             continue
-        _bars(ax, data, "condition", "metabolic_cost", "series", order, series, palette)
+        sns.barplot(data=data, x="condition", y="metabolic_cost", hue="series", order=order,
+                    hue_order=series, palette=palette, errorbar="sd", capsize=0.15,
+                    err_kws={"linewidth": 1}, ax=ax, legend=False)
         _hatch(ax, hatched)
         ax.set_xlabel("")
         ax.set_xticks(range(len(order)))
