@@ -125,63 +125,19 @@ def table1(ratios: pd.DataFrame) -> pd.DataFrame:
     return t.sort_values(["cost", "order"])[["cost", "cadence_rpm", "torque_nm", "ratio_mean", "ratio_sd", "n"]]
 
 
-def rm_anova_two_way(data: pd.DataFrame, dv: str, subject: str, within: tuple[str, str]) -> pd.DataFrame:
-    """Two-way repeated-measures ANOVA of a balanced design (one value per subject and cell), as
-    statsmodels' AnovaRM computes it (the same effects, degrees of freedom, F and p; tested
-    against it): each effect's mean square over that of its interaction with the subjects.
-    Rows A, B, "A:B"; columns "F Value", "Num DF", "Den DF", "Pr > F". Sums of squares of the
-    cell means' deviations, with numpy (statsmodels' formula machinery costs more to import
-    than the whole of the study's statistics)."""
-    from scipy import stats as sps
-    a, b = within
-    if data.duplicated([subject, a, b]).any():
-        raise ValueError(f"repeated-measures ANOVA: more than one {dv} for some {subject} and cell")
-    cube = data.pivot_table(index=subject, columns=[a, b], values=dv, aggfunc="first")
-    levels_a, levels_b = cube.columns.levels
-    y = cube.to_numpy().reshape(len(cube), len(levels_a), len(levels_b))  # subject x A x B
-    if np.isnan(y).any():
-        raise ValueError(f"repeated-measures ANOVA: some {subject} lacks a value of {dv} in some cell")
-    n, ka, kb = y.shape
-    grand = y.mean()
-    m_s, m_a, m_b = y.mean(axis=(1, 2)), y.mean(axis=(0, 2)), y.mean(axis=(0, 1))
-    m_sa, m_sb, m_ab = y.mean(axis=2), y.mean(axis=1), y.mean(axis=0)
-    ss = {a: n * kb * np.sum((m_a - grand) ** 2), b: n * ka * np.sum((m_b - grand) ** 2),
-          f"{a}:{b}": n * np.sum((m_ab - m_a[:, None] - m_b[None, :] + grand) ** 2)}
-    ss_error = {a: kb * np.sum((m_sa - m_s[:, None] - m_a[None, :] + grand) ** 2),
-                b: ka * np.sum((m_sb - m_s[:, None] - m_b[None, :] + grand) ** 2),
-                f"{a}:{b}": np.sum((y - m_sa[:, :, None] - m_sb[:, None, :] - m_ab[None] + m_s[:, None, None]
-                                    + m_a[None, :, None] + m_b[None, None, :] - grand) ** 2)}
-    df = {a: ka - 1, b: kb - 1, f"{a}:{b}": (ka - 1) * (kb - 1)}
-    rows = {}
-    for effect in (a, b, f"{a}:{b}"):
-        df2 = df[effect] * (n - 1)
-        F = (ss[effect] / df[effect]) / (ss_error[effect] / df2)
-        rows[effect] = {"F Value": F, "Num DF": float(df[effect]), "Den DF": float(df2),
-                        "Pr > F": sps.f.sf(F, df[effect], df2)}
-    return pd.DataFrame.from_dict(rows, orient="index")
-
-
-def holm(p: list[float]) -> np.ndarray:
-    """Holm-adjusted p-values (statsmodels' multipletests(method="holm"), same operations)."""
-    p = np.asarray(p, float)
-    order = np.argsort(p)
-    adjusted = np.minimum(np.maximum.accumulate(p[order] * np.arange(len(p), 0, -1)), 1)
-    out = np.empty_like(adjusted)
-    out[order] = adjusted
-    return out
-
-
 def anova_and_posthoc(ratios: pd.DataFrame, dv: str = "ratio") -> pd.DataFrame:
-    """Two-way repeated-measures ANOVA (cost x condition, rm_anova_two_way: statsmodels'
-    AnovaRM's numbers), then paired t-tests (scipy): cost within each condition, and each pair
-    of conditions within each cost; Holm-adjusted p-values alongside the raw ones."""
+    """Two-way repeated-measures ANOVA (cost x condition, statsmodels AnovaRM), then paired
+    t-tests (scipy): cost within each condition, and each pair of conditions within each cost;
+    Holm-adjusted p-values alongside the raw ones."""
     from scipy import stats as sps  # here, not at the top: a cached rerun needs neither
+    from statsmodels.stats.anova import AnovaRM
+    from statsmodels.stats.multitest import multipletests
 
     complete = ratios.groupby("cyclist").filter(lambda g: len(g) == ratios.cost.nunique() * ratios.condition.nunique())
     rows = []
     if complete.cyclist.nunique() >= 2:
-        table = rm_anova_two_way(complete, dv, "cyclist", ("cost", "condition"))
-        for effect, r in table.iterrows():
+        res = AnovaRM(complete, depvar=dv, subject="cyclist", within=["cost", "condition"]).fit()
+        for effect, r in res.anova_table.iterrows():
             rows.append({"test": "rm_anova", "effect": effect, "statistic": r["F Value"],
                          "df": f"{r['Num DF']:g}, {r['Den DF']:g}", "p_value": r["Pr > F"]})
     wide = complete.pivot_table(index="cyclist", columns=["cost", "condition"], values=dv)
@@ -204,7 +160,7 @@ def anova_and_posthoc(ratios: pd.DataFrame, dv: str = "ratio") -> pd.DataFrame:
         ok = [i for i, v in enumerate(p) if np.isfinite(v)]
         adj = np.full(len(p), np.nan)
         if ok:
-            adj[ok] = holm([p[i] for i in ok])
+            adj[ok] = multipletests([p[i] for i in ok], method="holm")[1]
         for r, a in zip(posthoc, adj):
             r["p_holm"] = a
     return pd.DataFrame(rows + posthoc)

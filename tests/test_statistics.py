@@ -113,39 +113,3 @@ def test_ratio_table_refuses_slow_fast_rows_without_one_slow_and_one_fast(tmp_pa
     rows[0]["pf2_type"] = "slow"
     with pytest.raises(ValueError, match="not one slow and one fast"):
         ratio_table(simulations_table(rows, tmp_path))
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_the_rm_anova_gives_statsmodels_anovarm_numbers(seed):
-    """pipelines.statistics.rm_anova_two_way against statsmodels' AnovaRM (the reference it
-    replaces): the same effects, degrees of freedom, F and p, on data with real effects and
-    on noise, with three and six subjects."""
-    from statsmodels.stats.anova import AnovaRM
-
-    from pipelines.statistics import rm_anova_two_way
-    d = _data(cost_effect=0.3 * seed, seed=seed)
-    d = d[d.cyclist.isin(["S0", "S1", "S2"])] if seed % 2 else d
-    d = d.assign(ratio=d.ratio + np.where(d.condition == "80rpm_14Nm", 0.1 * seed, 0.0)).sample(frac=1, random_state=seed)
-    theirs = AnovaRM(d, depvar="ratio", subject="cyclist", within=["cost", "condition"]).fit().anova_table
-    ours = rm_anova_two_way(d, "ratio", "cyclist", ("cost", "condition"))
-    assert list(ours.index) == list(theirs.index) == ["cost", "condition", "cost:condition"]
-    assert list(ours.columns) == list(theirs.columns)
-    np.testing.assert_allclose(ours.to_numpy(), theirs.to_numpy(), rtol=1e-11, atol=0)
-
-
-def test_the_rm_anova_refuses_a_missing_or_repeated_cell():
-    from pipelines.statistics import rm_anova_two_way
-    d = _data(cost_effect=0.2)
-    with pytest.raises(ValueError, match="lacks a value"):
-        rm_anova_two_way(d.iloc[1:], "ratio", "cyclist", ("cost", "condition"))
-    with pytest.raises(ValueError, match="more than one"):
-        rm_anova_two_way(pd.concat([d, d.iloc[:1]]), "ratio", "cyclist", ("cost", "condition"))
-
-
-def test_holm_gives_statsmodels_multipletests_values():
-    from statsmodels.stats.multitest import multipletests
-
-    from pipelines.statistics import holm
-    p = np.random.default_rng(1).uniform(0, 0.2, size=37)
-    p[[3, 9]] = p[5]  # ties
-    assert np.array_equal(holm(p), multipletests(p, method="holm")[1])
