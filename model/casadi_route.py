@@ -9,13 +9,25 @@ entry of x and each mutable Param an entry of p. Solving a trial then only reads
 and variables' current values (`set_trial` wrote them), so a parameter update really changes
 the problem without rebuilding it (tests/test_casadi_route.py checks both).
 
+The same conversion gives one more CasADi Function, `report`, of every quantity the model
+reports (model.reporting: the series declared with `report` and every scalar named Expression),
+so a Result is read from the model's own expressions at the solution in microseconds.
+
 CasADi builds the Lagrangian's Hessian by algorithmic differentiation when the solver is
-created, which costs seconds; the created solver is serialised to `COMPILED_DIR` under a hash of
-the converted problem itself (the serialised expression graph of objective and constraints and
-the Ipopt options), so another process with the same structure loads it in milliseconds and any
-change to the model, however made, gives a new key. Ipopt's options are the reference route's
-(model.solver.DEFAULT_IPOPT_OPTIONS); CasADi's own defaults that differ from plain Ipopt are
-not used.
+created, which costs about half a second, and the conversion about a second more; the created
+solver and its report Function are saved to `COMPILED_DIR` under a key, so another process loads
+them in milliseconds. The key (`structure_key`) is one of two:
+- for a model exactly as `model.ocp.build_model` built it with a built-in cost (its snapshot,
+  model.ocp.snapshot, unchanged by identity): what fixed that structure (m.structure_spec),
+  model/'s source and data files, the Pyomo and CasADi versions and the Ipopt options, known
+  before any conversion;
+- for anything else (a model edited after building, a user's own cost, whose closure the spec
+  cannot see): the SHA-256 of the converted problem itself (the serialised expression graphs
+  of objective, constraints and reported quantities) with the Ipopt options, so any change,
+  however made, gives a new key.
+In a process, a model's compiled problem is reused until its snapshot changes (`compiled` in
+model.results). Ipopt's options are the reference route's (model.solver.DEFAULT_IPOPT_OPTIONS);
+CasADi's own defaults that differ from plain Ipopt are not used.
 """
 from __future__ import annotations
 
@@ -35,6 +47,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import pyomo.core.expr as EXPR
+import pyomo
 import pyomo.environ as pyo
 from pyomo.core.expr.numvalue import native_numeric_types
 
@@ -166,9 +179,11 @@ class CompiledProblem:
     params: list               # Pyomo ParamData, in p order
     constraints: list          # Pyomo ConstraintData, in g order
     solver: Any                # casadi.Function from nlpsol
-    key: str
+    key: str | None
     loaded_from_disk: bool
-    fingerprint: tuple = ()
+    report: Any = None         # casadi.Function (x_report, p) -> every reported quantity
+    report_variables: list = field(default_factory=list)  # Pyomo VarData, in x_report order
+    snapshot: tuple = ()       # model.ocp.snapshot of the model it was made for
     options: dict = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
     sense: float = 1.0
@@ -190,6 +205,12 @@ class CompiledProblem:
 
     def p_values(self) -> np.ndarray:
         return np.array([p.value for p in self.params], dtype=float)
+
+    def evaluate_report(self) -> np.ndarray:
+        """Every reported quantity (model.reporting.reported_expressions' order) at the
+        model's current variable and Param values."""
+        x = np.array([v.value for v in self.report_variables], dtype=float)
+        return np.asarray(self.report(x, self.p_values()), dtype=float).ravel()
 
 
 def ipopt_options(options: dict | None = None) -> dict:
@@ -230,54 +251,85 @@ def _source_hash(folder: Path) -> str:
     return h.hexdigest()
 
 
-def fingerprint(m: pyo.ConcreteModel) -> tuple:
-    """Names, kinds and sizes of the model's active components and its number of active
-    constraints: changes when a block, constraint or variable is added, removed or
-    (de)activated after the model was built."""
-    comps = tuple((c.name, c.ctype.__name__, len(c) if c.is_indexed() else 1)
-                  for c in m.component_objects(active=True, descend_into=True))
-    n_con = sum(1 for _ in m.component_data_objects(pyo.Constraint, active=True, descend_into=True))
-    return comps, n_con
+def built_unedited(m: pyo.ConcreteModel) -> bool:
+    """Is `m` exactly as model.ocp.build_model built it, with one of its own costs?"""
+    from model.ocp import COSTS, same_snapshot, snapshot
+    built = getattr(m, "built_snapshot", None)
+    spec = getattr(m, "structure_spec", None)
+    return (built is not None and spec is not None and getattr(m, "cost_fn", None) in COSTS.values()
+            and same_snapshot(built, snapshot(m)))
 
 
 def structure_key(m: pyo.ConcreteModel, opts: dict) -> str | None:
-    """Key of the serialised solver for a model from model.ocp.build_model: its structure
-    (`m.structure_spec`: fibres, cost or the cost function's source, nodes, constants, curves),
-    model/'s source, the component fingerprint, the Ipopt options and CasADi's version. None
-    (no cache across processes) when the model does not say what built it."""
-    spec = getattr(m, "structure_spec", None)
-    if spec is None:
+    """Key of the saved solver of a model exactly as build_model made it with a built-in cost:
+    its structure (`m.structure_spec`: fibres, cost, nodes, constants, curves), model/'s source,
+    the Pyomo and CasADi versions and the Ipopt options. None for any other model: its key is
+    then the converted problem's (`problem_key`)."""
+    if not built_unedited(m):
         return None
-    text = repr((spec, model_source_hash(), fingerprint(m), sorted(_flat(opts).items()), ca.__version__))
-    return hashlib.sha256(text.encode()).hexdigest()[:24]
+    text = repr((m.structure_spec, model_source_hash(), sorted(_flat(opts).items()),
+                 pyomo.version.version, ca.__version__))
+    return "s" + hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def problem_key(nlp: dict, report: Any, opts: dict) -> str:
+    """SHA-256 of the converted problem itself (objective, constraints and the reported
+    quantities as serialised CasADi graphs), the Ipopt options and CasADi's version."""
+    f = ca.Function("problem", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
+    h = hashlib.sha256()
+    for part in (f.serialize(), report.serialize(), repr(sorted(_flat(opts).items())), ca.__version__):
+        h.update(part.encode())
+    return "c" + h.hexdigest()[:24]
 
 
 def compile_model(m: pyo.ConcreteModel, options: dict | None = None,
                   cache_dir: Path | None = COMPILED_DIR) -> CompiledProblem:
-    """Convert `m` to CasADi and create its Ipopt solver, or load the solver another process
-    made for the same structure from `cache_dir` (None: no cache across processes)."""
+    """Convert `m` to CasADi and create its Ipopt solver and report Function, or load the ones
+    another process made for the same problem from `cache_dir` (None: no cache across
+    processes). The key: `structure_key` if it has one (loaded without converting), else the
+    converted problem's (`problem_key`: converted, then loaded if saved)."""
+    from model.ocp import snapshot
+    from model.reporting import reported_expressions
     t0 = time.perf_counter()
     all_vars, params, constraints, objective = _pieces(m)
+    _, _, reported = reported_expressions(m)
     opts = ipopt_options(options)
+    snap = snapshot(m)
+    sizes = (len(params), len(constraints), len(reported))
     key = structure_key(m, opts) if cache_dir is not None else None
-    path = cache_dir / f"{model_source_hash()[:12]}-{key}.casadi" if key else None
-    t_structure = time.perf_counter()
-    solver, loaded, used = _load(path, len(params), len(constraints))
-    if solver is None:
-        with _compiling(path):  # another process making this structure's solver: wait, load it
-            solver, loaded, used = _load(path, len(params), len(constraints))
-            t_convert = time.perf_counter()
-            if solver is None:
-                solver, used, t_convert = _convert_and_create(path, all_vars, params, constraints,
-                                                              objective, opts)
-    variables = [all_vars[k] for k in used]
-    t_end = time.perf_counter()
-    seconds = ({"structure_s": t_structure - t0, "load_s": t_end - t_structure} if loaded else
-               {"structure_s": t_structure - t0, "convert_s": t_convert - t_structure,
-                "solver_s": t_end - t_convert})
-    return CompiledProblem(variables, params, constraints, solver, key, loaded,
-                           fingerprint=fingerprint(m), options=dict(options or {}),
+    seconds = {"structure_s": time.perf_counter() - t0}
+
+    def convert():
+        t = time.perf_counter()
+        converted = _convert(all_vars, params, constraints, objective, reported)
+        seconds["convert_s"] = time.perf_counter() - t
+        return converted
+
+    t1 = time.perf_counter()
+    if key is not None:  # known before converting: load without converting if it is saved
+        with _compiling(_path(cache_dir, key)):  # another process making it: wait, then load
+            built = _load(_path(cache_dir, key), *sizes)
+            if built is None:
+                nlp, report, used, report_used = convert()
+                t1 = time.perf_counter()
+                built = _create(_path(cache_dir, key), nlp, report, used, report_used, opts)
+    else:  # the converted problem is its own key
+        nlp, report, used, report_used = convert()
+        t1 = time.perf_counter()
+        key = problem_key(nlp, report, opts) if cache_dir is not None else None
+        with _compiling(_path(cache_dir, key)):
+            built = (_load(_path(cache_dir, key), *sizes)
+                     or _create(_path(cache_dir, key), nlp, report, used, report_used, opts))
+    solver, report, used, report_used, loaded = built
+    seconds["load_s" if loaded else "solver_s"] = time.perf_counter() - t1
+    return CompiledProblem([all_vars[k] for k in used], params, constraints, solver, key, loaded,
+                           report=report, report_variables=[all_vars[k] for k in report_used],
+                           snapshot=snap, options=dict(options or {}),
                            sense=1.0 if objective.sense == pyo.minimize else -1.0, seconds=seconds)
+
+
+def _path(cache_dir: Path | None, key: str | None) -> Path | None:
+    return cache_dir / f"{model_source_hash()[:12]}-{key}.casadi" if cache_dir and key else None
 
 
 @contextlib.contextmanager
@@ -294,25 +346,31 @@ def _compiling(path: Path | None):
         yield
 
 
-def _load(path: Path | None, n_params: int, n_constraints: int):
-    """(solver, True, positions of its variables) from `path` if a whole one is there for a
-    problem of this size, else (None, False, None)."""
+def _load(path: Path | None, n_params: int, n_constraints: int, n_reported: int):
+    """(solver, report, positions of the solver's variables, of the report's, True) from
+    `path` if a whole one is there for a problem of this size, else None."""
     if path is None or not (path.is_file() and path.with_suffix(".json").is_file()):
-        return None, False, None
+        return None
     try:
-        used = json.loads(path.with_suffix(".json").read_text())["x"]
+        layout = json.loads(path.with_suffix(".json").read_text())
         solver = ca.Function.load(str(path))
-        if (solver.size1_in("x0"), solver.size1_in("p"), solver.size1_in("lbg")) != (
-                len(used), n_params, n_constraints):
-            return None, False, None  # not this model's problem after all: rebuild
+        report = ca.Function.load(str(_report_path(path)))
+        if (solver.size1_in("x0"), solver.size1_in("p"), solver.size1_in("lbg"),
+                report.size1_in(0), report.size1_in(1), report.size1_out(0)) != (
+                len(layout["x"]), n_params, n_constraints, len(layout["report_x"]), n_params, n_reported):
+            return None  # not this model's problem after all: rebuild
     except Exception:  # a truncated or incompatible file: rebuild it
-        return None, False, None
-    return solver, True, used
+        return None
+    return solver, report, layout["x"], layout["report_x"], True
 
 
-def _convert_and_create(path: Path | None, all_vars, params, constraints, objective, opts):
-    """The problem converted to CasADi and its Ipopt solver created (and saved to `path`):
-    (solver, positions of its variables, time the conversion ended)."""
+def _report_path(path: Path) -> Path:
+    return path.with_name(path.stem + ".report.casadi")
+
+
+def _convert(all_vars, params, constraints, objective, reported):
+    """The problem and the reported quantities converted to CasADi: (nlp dict, report Function,
+    positions of the NLP's variables, positions of the report's)."""
     p = ca.SX.sym("p", len(params))
     conv = _Converter({id(v): k for k, v in enumerate(all_vars)},
                       {id(q): k for k, q in enumerate(params)}, p)
@@ -324,19 +382,28 @@ def _convert_and_create(path: Path | None, all_vars, params, constraints, object
         # an equality's side moves into g so that its value (possibly a Param) is read
         # at each solve, with bounds 0 = 0
         g = [conv(c.body) - conv(c.lower) if c.equality else conv(c.body) for c in constraints]
+        # a variable used nowhere (e.g. a derivative at the last node) is left out, as the
+        # reference route leaves it out: it would only make the Hessian singular. Fixed
+        # variables stay, with equal bounds, so a new fixed value is read at each solve.
+        used = conv.used()
+        r = [conv(e) for e in reported]
     finally:
         sys.setrecursionlimit(limit)
     g = ca.vertcat(*g) if g else ca.SX(0, 1)
-    # a variable used nowhere (e.g. a derivative at the last node) is left out, as the
-    # reference route leaves it out: it would only make the Hessian singular. Fixed
-    # variables stay, with equal bounds, so a new fixed value is read at each solve.
-    used = conv.used()
     x = ca.vertcat(*(conv.symbols[k] for k in used))
-    t_convert = time.perf_counter()
-    solver = ca.nlpsol("solver", "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts)
+    report_used = conv.used()  # the reported quantities may read a variable the NLP does not
+    x_report = ca.vertcat(*(conv.symbols[k] for k in report_used))
+    report = ca.Function("report", [x_report, p], [ca.vertcat(*r) if r else ca.SX(0, 1)])
+    return {"x": x, "p": p, "f": f, "g": g}, report, used, report_used
+
+
+def _create(path: Path | None, nlp: dict, report, used: list[int], report_used: list[int], opts: dict):
+    """The Ipopt solver created (and saved to `path` with the report Function):
+    (solver, report, positions, report positions, False)."""
+    solver = ca.nlpsol("solver", "ipopt", nlp, opts)
     if path is not None:
-        _save_atomic(solver, path, used)
-    return solver, used, t_convert
+        _save_atomic(solver, report, path, used, report_used)
+    return solver, report, used, report_used, False
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
@@ -346,9 +413,9 @@ def _flat(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def _save_atomic(solver, path: Path, used: list[int]) -> None:
-    """The solver and the positions of its variables (path.json, written last: a solver is
-    only loaded when both exist)."""
+def _save_atomic(solver, report, path: Path, used: list[int], report_used: list[int]) -> None:
+    """The solver, its report Function and the positions of their variables (path.json,
+    written last: a solver is only loaded when all three exist)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     prefix = path.name.split("-")[0]
     for old in path.parent.glob("*.casadi"):  # solvers made by another version of model/
@@ -357,9 +424,10 @@ def _save_atomic(solver, path: Path, used: list[int]) -> None:
                 stale.unlink(missing_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        solver.save(str(tmp))
-        tmp.replace(path)
-        tmp.write_text(json.dumps({"x": used}))
+        for fn, target in ((solver, path), (report, _report_path(path))):
+            fn.save(str(tmp))
+            tmp.replace(target)
+        tmp.write_text(json.dumps({"x": used, "report_x": report_used}))
         tmp.replace(path.with_suffix(".json"))
     except Exception:  # serialisation is an optimisation: without it the next process rebuilds
         tmp.unlink(missing_ok=True)

@@ -64,7 +64,7 @@ def scaled_constants(constants: CostConstants, meta_term: float, act_term: float
 def scaled_settings(settings: ModelSettings, reference_terms: dict[str, float],
                     s_act: float = RULE_S_ACT, w_meta: float | None = RULE_W_META) -> ModelSettings:
     """`settings` with the rule applied from a reference simulation's terms (a Result's
-    `terms`: "meta_term" and "act_term", model.results.eq24_terms): s_meta and s_act, and the
+    `terms`: "meta_term" and "act_term", model.ocp.add_cost_integrals): s_meta and s_act, and the
     weights w_meta, w_act = 1 - w_meta (None keeps the settings' own weights). The reference
     must have been solved with the same curves and peak efficiencies, which fix its metabolic
     term."""

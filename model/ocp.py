@@ -38,7 +38,8 @@ from model.fibres import FibreType
 from model.force import tendon_force
 from model.metabolics import metabolic_rate, scaling_for
 from model.muscle_paths import load_paths
-from model.muscle_tendon_unit import (MuscleTendonUnit, fibre_velocity,
+from model.reporting import report
+from model.muscle_tendon_unit import (MuscleTendonUnit, fibre_length, fibre_velocity,
                                       normalised_shortening_velocity)
 from model.skeleton import derive, param_values, thigh_inputs
 
@@ -131,6 +132,11 @@ def add_time_and_states(m: pyo.ConcreteModel, duration: float, nodes: int) -> No
     m.dq = dae.DerivativeVar(m.q, wrt=m.t)
     m.du = dae.DerivativeVar(m.u, wrt=m.t)
     m.da = dae.DerivativeVar(m.a, wrt=m.t)
+    report(m, m.q, "angle_rad")
+    report(m, m.u, "velocity_rad_s")
+    report(m, m.tau_act, "knee_actuator_nm")
+    report(m, m.e, "excitation")
+    report(m, m.a, "activation")
     pyo.TransformationFactory("dae.finite_difference").apply_to(m, wrt=m.t, nfe=nodes, scheme="FORWARD")
     m.T = pyo.Param(initialize=duration, mutable=True, doc="cycle duration, s")
     m.h = pyo.Param(initialize=duration / nodes, mutable=True, doc="collocation step T / nodes, s")
@@ -180,14 +186,25 @@ def add_muscles(m: pyo.ConcreteModel, curves: CurveParameters) -> None:
     m.l_mt = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: m.L[unit[i].path, t])
     m.v_mt = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: -sum(
         m.r[unit[i].path, j, t] * m.u[j, t] for j in JOINTS if (unit[i].path, j) in m.PJ))
+    m.l_f = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: fibre_length(m.l_mt[i, t], unit[i].mtu),
+                           doc="fibre length, m")
+    m.v_f = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: fibre_velocity(
+        m.l_mt[i, t], m.v_mt[i, t], unit[i].mtu), doc="fibre lengthening velocity, m/s")
     m.F = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: tendon_force(
-        m.a[i, t], m.l_mt[i, t], m.v_mt[i, t], unit[i].mtu, unit[i].fibre, curves))
+        m.a[i, t], m.l_mt[i, t], m.v_mt[i, t], unit[i].mtu, unit[i].fibre, curves), doc="tendon force, N")
     m.v_norm = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: normalised_shortening_velocity(
-        fibre_velocity(m.l_mt[i, t], m.v_mt[i, t], unit[i].mtu), unit[i].mtu, unit[i].fibre.V0))
+        m.v_f[i, t], unit[i].mtu, unit[i].fibre.V0), doc="shortening velocity, l0/s over V0")
     m.E_dot = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: metabolic_rate(
-        m.a[i, t], m.v_norm[i, t], unit[i].mtu, unit[i].fibre, m.metabolic_scaling, curves))
+        m.a[i, t], m.v_norm[i, t], unit[i].mtu, unit[i].fibre, m.metabolic_scaling, curves),
+        doc="metabolic rate, W")
     m.tau_mus = pyo.Expression(m.J_, m.t, rule=lambda m, j, t: sum(
-        m.r[unit[i].path, j, t] * m.F[i, t] for i in m.UNITS if (unit[i].path, j) in m.PJ))
+        m.r[unit[i].path, j, t] * m.F[i, t] for i in m.UNITS if (unit[i].path, j) in m.PJ),
+        doc="muscles' joint torque, N m")
+    report(m, m.F, "force_n")
+    report(m, m.l_f, "fibre_length_m")
+    report(m, m.v_f, "fibre_velocity_m_s")
+    report(m, m.E_dot, "metabolic_rate_w")
+    report(m, m.tau_mus, "muscle_torque_nm")
 
 
 def add_activation_dynamics(m: pyo.ConcreteModel, curves: CurveParameters) -> None:
@@ -227,23 +244,30 @@ def add_skeleton_dynamics(m: pyo.ConcreteModel) -> None:
 
 
 def consistent_velocities(q_exp: np.ndarray, h: float) -> np.ndarray:
-    """The experimental angular velocities the discretised problem can match exactly: forward
-    differences of the experimental angles, (q[k+1] - q[k]) / h, at the N interval nodes. The
-    spline derivatives differ from them by O(h q''), which would set a floor under the
-    tracking error (0.5 degrees at 50 nodes) that no weight could remove."""
-    return np.diff(q_exp, axis=0) / h
+    """The experimental angular velocities the discretised problem can match exactly, one per
+    node: forward differences of the experimental angles, (q[k+1] - q[k]) / h, at the N
+    interval nodes, and at the last node their linear extrapolation, 2 v[N-1] - v[N-2], so that
+    the acceleration the last interval implies is the one before it. The spline derivatives
+    differ from the forward differences by O(h q''), which would set a floor under the tracking
+    error (0.5 degrees at 50 nodes) that no weight could remove; at the last node they would ask
+    for half the interval's acceleration, and the knee actuator jumped by 14-30 N m over the
+    last interval to give it (docs/modelling-choices.md, "The cycle's last node")."""
+    v = np.diff(q_exp, axis=0) / h
+    return np.vstack([v, 2 * v[-1:] - v[-2:-1]])
 
 
 def add_tracking(m: pyo.ConcreteModel) -> None:
-    """J_track = (1/N) sum over the 4 tracked states and N intervals of squared errors (eq. 2.5),
-    against the mutable Params m.q_exp[j, t] (rad) and m.u_exp[j, t] (rad/s, at the interval
-    nodes: `consistent_velocities`)."""
-    N = len(m.interior)
+    """J_track = (1/n) sum over the 4 tracked states and the n = N + 1 nodes of squared errors
+    (eq. 2.5: the mean over the tracked points), against the mutable Params m.q_exp[j, t] (rad)
+    and m.u_exp[j, t] (rad/s: `consistent_velocities`). The last node is tracked too: otherwise
+    the controls of the last interval move a state no term sees, and the optimum let the foot
+    go there (docs/modelling-choices.md, "The cycle's last node")."""
     m.q_exp = pyo.Param(m.J_, m.t, initialize=0.0, mutable=True, doc="tracked angles, rad")
-    m.u_exp = pyo.Param(m.J_, m.interior, initialize=0.0, mutable=True, doc="tracked velocities, rad/s")
+    m.u_exp = pyo.Param(m.J_, m.t, initialize=0.0, mutable=True, doc="tracked velocities, rad/s")
     m.J_track = pyo.Expression(expr=sum(
         (m.q[j, t] - m.q_exp[j, t]) ** 2 + (m.u[j, t] - m.u_exp[j, t]) ** 2
-        for t in m.interior for j in JOINTS) / N)
+        for t in m.nodes for j in JOINTS) / len(m.nodes))
+    report(m, m.q_exp, "angle_exp_rad")
 
 
 def _integral(m: pyo.ConcreteModel, f) -> pyo.Expression:
@@ -254,34 +278,40 @@ def _integral(m: pyo.ConcreteModel, f) -> pyo.Expression:
 
 
 def add_cost_integrals(m: pyo.ConcreteModel) -> None:
-    """int sum_i a_i^2 dt (s) and int sum_i E_dot_i dt (J)."""
-    m.int_a2 = pyo.Expression(expr=_integral(m, lambda i, t: m.a[i, t] ** 2))
-    m.int_E = pyo.Expression(expr=_integral(m, lambda i, t: m.E_dot[i, t]))
+    """int sum_i a_i^2 dt (s) and int sum_i E_dot_i dt (J), and the two terms of eq. 2.4 at any
+    solution, whichever cost it minimised: meta_term = (1/T) int E_dot dt / (m dx) (W/(kg m);
+    W/kg for the isometric task, `set_trial`) and act_term = (1/T) int sum a^2 dt
+    (dimensionless), unweighted, and scaled by s_meta and s_act (the quantities the scaling
+    rule, model/cost_scaling.py, makes equal at its reference simulation)."""
+    m.int_a2 = pyo.Expression(expr=_integral(m, lambda i, t: m.a[i, t] ** 2), doc="s")
+    m.int_E = pyo.Expression(expr=_integral(m, lambda i, t: m.E_dot[i, t]), doc="J")
+    m.meta_term = pyo.Expression(expr=m.int_E / m.meta_norm / m.T, doc="W/(kg m), or W/kg if dx = 0")
+    m.act_term = pyo.Expression(expr=m.int_a2 / m.T, doc="dimensionless")
+    m.meta_term_scaled = pyo.Expression(expr=m.s_meta * m.meta_term)
+    m.act_term_scaled = pyo.Expression(expr=m.s_act * m.act_term)
 
 
 def add_last_controls(m: pyo.ConcreteModel) -> None:
     """Controls are held over each interval; the last node's have no interval, so they repeat
-    the last interval's (otherwise nothing would determine them). The knee actuator of the last
-    interval also repeats the one before: it moves only the last node's velocities, which no
-    tracking term sees, so left free it took arbitrary values (kN m, hundreds of rad/s) and
-    made some problems singular (tests/test_solution_physics.py)."""
-    last, before, second = m.nodes[-1], m.nodes[-2], m.nodes[-3]
+    the last interval's (otherwise nothing would determine them)."""
+    last, before = m.nodes[-1], m.nodes[-2]
     m.hold_e = pyo.Constraint(m.UNITS, rule=lambda m, i: m.e[i, last] == m.e[i, before])
     m.hold_tau = pyo.Constraint(expr=m.tau_act[last] == m.tau_act[before])
-    m.hold_tau_last_interval = pyo.Constraint(expr=m.tau_act[before] == m.tau_act[second])
 
 
 def cost_act(m: pyo.ConcreteModel) -> pyo.Expression:
     """min-activation, eq. 2.3: (1/T) sum_i int a_i^2 dt."""
-    return m.int_a2 / m.T
+    return m.act_term
 
 
 def cost_meta(m: pyo.ConcreteModel) -> pyo.Expression:
-    """min-metabolic-activation, eq. 2.4; the metabolic integral normalised by m.meta_norm (mass
-    times pedal distance; for the isometric task, dx = 0, mass alone: `set_trial`). The
-    constants are the Params of `add_cost_constants`."""
-    m.J_meta_part = pyo.Expression(expr=m.w_meta * m.s_meta * m.int_E / m.meta_norm / m.T)
-    m.J_act_part = pyo.Expression(expr=m.w_act * m.s_act * m.int_a2 / m.T)
+    """min-metabolic-activation, eq. 2.4: w_meta s_meta M + w_act s_act A, with M the metabolic
+    integral normalised by m.meta_norm (mass times pedal distance; for the isometric task,
+    dx = 0, mass alone: `set_trial`) and A the activation term (`add_cost_integrals`). The
+    constants are the Params of `add_cost_constants`; each part is a named Expression, and so a
+    reported term."""
+    m.J_meta_part = pyo.Expression(expr=m.w_meta * m.meta_term_scaled)
+    m.J_act_part = pyo.Expression(expr=m.w_act * m.act_term_scaled)
     return m.J_meta_part + m.J_act_part
 
 
@@ -318,9 +348,11 @@ def add_ankle_reserve(m: pyo.ConcreteModel, reserve: AnkleReserve = DEFAULT_ANKL
     it is fixed at zero (so J_reserve = 0 and the problem is the study's) unless the ankle support
     is "reserve" (`set_ankle_support`), so one model structure serves both."""
     m.tau_res = pyo.Var(m.interior, initialize=0.0)
+    m.tau_reserve = pyo.Expression(m.t, rule=lambda m, t: reserve_torque(m, t), doc="N m")
     w = {t: m.h * (0.5 if t in (m.nodes[0], m.nodes[-1]) else 1.0) for t in m.nodes}
     m.J_reserve = pyo.Expression(expr=reserve.weight * sum(
-        w[t] * (reserve_torque(m, t) / reserve.optimal_torque) ** 2 for t in m.nodes) / m.T)
+        w[t] * (m.tau_reserve[t] / reserve.optimal_torque) ** 2 for t in m.nodes) / m.T)
+    report(m, m.tau_reserve, "ankle_reserve_torque_nm")
 
 
 def reserve_torque(m: pyo.ConcreteModel, t: float):
@@ -404,9 +436,34 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     set_ankle_support(m, ankle_support)
     t_model = time.perf_counter()
     m.structure_timings = {"declare_and_discretise_s": t_disc - t0, "equations_and_costs_s": t_model - t_disc}
+    m.cost_fn = cost_fn
     m.structure_spec = structure_spec(len(fibre_list), cost_fn, nodes, settings, ankle_support)
+    m.built_snapshot = snapshot(m)
     m.seed = None
     return m
+
+
+def snapshot(m: pyo.ConcreteModel) -> tuple:
+    """What a solver made for `m` depends on beyond Params, bounds and fixed values (which are
+    read at each solve): its active components (names, kinds, sizes), the expression object of
+    every constraint, named Expression and objective, the objective's sense and the reported
+    series (model.reporting.report). Pyomo
+    expressions are immutable, so an edit after building (a constraint or Expression given a new
+    expression, one added, removed or (de)activated) gives a snapshot that differs, compared by
+    identity (`same_snapshot`); `build_model` keeps the one it built (m.built_snapshot)."""
+    comps = tuple((c.name, c.ctype.__name__, len(c) if c.is_indexed() else 1)
+                  for c in m.component_objects(active=True, descend_into=True))
+    exprs = tuple(d.expr for ctype in (pyo.Constraint, pyo.Expression, pyo.Objective)
+                  for d in m.component_data_objects(ctype, active=True, descend_into=True))
+    senses = tuple(o.sense for o in m.component_data_objects(pyo.Objective, active=True, descend_into=True))
+    return (comps, tuple(getattr(m, "reported_series", {}))), senses, exprs
+
+
+def same_snapshot(a: tuple, b: tuple) -> bool:
+    """Two snapshots of one model agree: the same components and senses, and the very same
+    expression objects."""
+    return (a[0] == b[0] and a[1] == b[1] and len(a[2]) == len(b[2])
+            and all(x is y for x, y in zip(a[2], b[2])))
 
 
 def structure_key_settings(settings: ModelSettings, cost: str | Callable,
@@ -467,11 +524,11 @@ def set_trial(m: pyo.ConcreteModel, trial, subject_model, seed: int = 0) -> None
             m.thigh[t, c].set_value(float(inputs[k, c]))
     for p, v in zip(m.LEG, param_values(subject_model.leg)):
         m.leg[p].set_value(float(v))
-    q_exp, u_exp = q[:, 6:8], consistent_velocities(q[:, 6:8], duration / (len(m.nodes) - 1))
+    q_exp = q[:, 6:8]
+    u_exp = consistent_velocities(q_exp, duration / (len(m.nodes) - 1))
     for c, j in enumerate(JOINTS):
         for k, t in enumerate(m.nodes):
             m.q_exp[j, t].set_value(float(q_exp[k, c]))
-        for k, t in enumerate(m.interior):
             m.u_exp[j, t].set_value(float(u_exp[k, c]))
     m.trial_name = trial.name
     m.experiment = {"q": q_exp, "u": qd[:, 6:8], "knee_torque": trial.grid["load_knee_flexion_Nm"].to_numpy(),

@@ -20,10 +20,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pyomo.environ as pyo
-from pyomo.core.expr.numvalue import native_numeric_types
 
-from model.muscle_tendon_unit import fibre_length, fibre_velocity
-from model.ocp import JOINTS
+from model.ocp import same_snapshot, snapshot
+from model.reporting import evaluate_with_pyomo, reported_expressions
 
 OK_CONDITIONS = (pyo.TerminationCondition.optimal, pyo.TerminationCondition.locallyOptimal)
 
@@ -35,8 +34,8 @@ class Result:
     iterations: int
     seed: int
     objective: float
-    terms: dict[str, float]           # J, J_phy, J_track, for "meta" the two parts, and the
-                                      # unweighted terms of eq. 2.4 for either cost (eq24_terms)
+    terms: dict[str, float]           # J and every scalar named Expression of the model (J_phy,
+                                      # J_track, J_reserve, int_E, meta_term, ...: model.reporting)
     shares: dict[str, float]          # phy_share = s_phy J_phy / J; meta_share = meta part / J_phy
     timings: dict[str, float]         # build_s, solve_s (Ipopt through cyipopt, with NL set-up)
     series: pd.DataFrame = field(repr=False)
@@ -54,91 +53,35 @@ class Result:
         return d
 
 
-def _v(x) -> float:
-    return float(pyo.value(x))
+def read_solution(m: pyo.ConcreteModel, cp=None) -> tuple[pd.DataFrame, dict[str, float]]:
+    """The solution as a tidy table, one row per node (SI units, names carry them), and the
+    cost terms: every quantity the model reports (model.reporting) evaluated from its own
+    components at the current variable and Param values, by the compiled problem `cp`'s report
+    Function (model.casadi_route) or, without one, by Pyomo's evaluation. Beside them only the
+    recording: time and the inverse-dynamics ankle torque the trial was processed to."""
+    layout, term_parts, flat = reported_expressions(m)
+    values = cp.evaluate_report() if cp is not None else np.array(evaluate_with_pyomo(flat))
+    if len(values) != len(flat):
+        raise RuntimeError(f"{m.name}: {len(values)} reported values for {len(flat)} reported quantities")
+    T = float(pyo.value(m.T))
+    columns: dict[str, np.ndarray] = {"time_s": np.array([t * T for t in m.nodes])}
+    k = 0
+    for column, n in layout:
+        columns[column] = values[k:k + n]
+        k += n
+    columns["ankle_torque_exp_nm"] = np.asarray(m.experiment["ankle_torque"], dtype=float)
+    terms = {name: float(v) for name, v in zip(term_parts, values[k:])}
+    return pd.DataFrame(columns), terms
 
 
-def _values(var, keys) -> np.ndarray:
-    return np.array([var[k].value for k in keys], dtype=float)
-
-
-def collect(m: pyo.ConcreteModel) -> pd.DataFrame:
-    """The solution as a tidy table, one row per node (SI units, names carry them).
-
-    Forces, torques, fibre kinematics and metabolic rates are recomputed from the solved states
-    with the numpy backend of the same curve functions the model's expressions come from (one
-    definition: model.backend), with the model's own curves and metabolic scaling (its
-    settings), which is two orders of magnitude faster than `pyo.value` on every expression."""
-    from model.muscle_paths import load_paths
-    from model.muscle_tendon_unit import normalised_shortening_velocity
-    from model.force import tendon_force
-    from model.metabolics import metabolic_rate
-    from model.ocp import COORD_OF, numeric_units
-    nodes = m.nodes
-    T = _v(m.T)
-    rows: dict[str, list] = {"time_s": [t * T for t in nodes]}
-    q = {j: _values(m.q, [(j, t) for t in nodes]) for j in JOINTS}
-    u = {j: _values(m.u, [(j, t) for t in nodes]) for j in JOINTS}
-    for j in JOINTS:
-        rows[f"{j}_angle_rad"] = q[j]
-        rows[f"{j}_velocity_rad_s"] = u[j]
-        rows[f"{j}_angle_exp_rad"] = m.experiment["q"][:, JOINTS.index(j)]
-    rows["knee_actuator_nm"] = _values(m.tau_act, nodes)
-    units = numeric_units(m)
-    scale = _v(m.mtu_scale)
-    angles = {COORD_OF[j]: q[j] for j in JOINTS}
-    paths = {p: load_paths()[p].scaled(scale) for p in m.PATHS}
-    arm = {(p, j): np.asarray(paths[p].moment_arm(COORD_OF[j], angles), dtype=float) * np.ones(len(nodes))
-           for p, j in m.PJ}
-    tau = {j: np.zeros(len(nodes)) for j in JOINTS}
-    per_unit = {}
-    for un in units:
-        i = un.name
-        a = _values(m.a, [(i, t) for t in nodes])
-        l_mt = np.asarray(paths[un.path].length(angles), dtype=float)
-        v_mt = -sum(arm[un.path, j] * u[j] for j in JOINTS if (un.path, j) in arm)
-        F = tendon_force(a, l_mt, v_mt, un.mtu, un.fibre, m.curves)
-        v_f = fibre_velocity(l_mt, v_mt, un.mtu)
-        v_norm = normalised_shortening_velocity(v_f, un.mtu, un.fibre.V0)
-        E = metabolic_rate(a, v_norm, un.mtu, un.fibre, m.metabolic_scaling, m.curves)
-        for j in JOINTS:
-            if (un.path, j) in arm:
-                tau[j] = tau[j] + arm[un.path, j] * F
-        per_unit[i] = {"excitation": _values(m.e, [(i, t) for t in nodes]), "activation": a,
-                       "force_n": F, "fibre_length_m": fibre_length(l_mt, un.mtu),
-                       "fibre_velocity_m_s": v_f, "metabolic_rate_w": E}
-    for j in JOINTS:
-        rows[f"{j}_muscle_torque_nm"] = tau[j]
-    rows["ankle_torque_exp_nm"] = m.experiment["ankle_torque"]
-    for i, cols in per_unit.items():
-        for name, values in cols.items():
-            rows[f"{i}_{name}"] = values
-    return pd.DataFrame({k: np.asarray(v, dtype=float) for k, v in rows.items()})
-
-
-def evaluator(known: dict[int, float]):
-    """value(expr) for Pyomo expressions at the current variable and Param values, with each
-    named Expression evaluated once (memoised) and those in `known` (id -> value, e.g. the
-    metabolic rates `collect` computed with numpy) not walked at all: the cost terms then cost
-    milliseconds instead of a `pyo.value` walk through every node's muscle model per term."""
-    memo = dict(known)
-
-    def value(node):
-        if type(node) in native_numeric_types:
-            return node
-        k = id(node)
-        if k in memo:
-            return memo[k]
-        if node.is_named_expression_type():
-            v = value(node.expr)
-        elif not node.is_expression_type():
-            v = pyo.value(node)
-        else:
-            v = node._apply_operation([value(a) for a in node.args])
-        memo[k] = v
-        return v
-
-    return lambda expr: float(value(expr))
+def shares_of(terms: dict[str, float], m: pyo.ConcreteModel) -> dict[str, float]:
+    """phy_share = s_phy J_phy / J and, where the cost has a metabolic part, meta_share =
+    J_meta_part / J_phy."""
+    J, J_phy = terms["J"], terms["J_phy"]
+    shares = {"phy_share": float(pyo.value(m.s_phy)) * J_phy / J if J else math.nan}
+    if "J_meta_part" in terms:
+        shares["meta_share"] = terms["J_meta_part"] / J_phy if J_phy else math.nan
+    return shares
 
 
 def _solve_reference(m: pyo.ConcreteModel, options: dict | None) -> tuple[str, str, int]:
@@ -159,26 +102,28 @@ def _solve_reference(m: pyo.ConcreteModel, options: dict | None) -> tuple[str, s
     message = message.decode() if isinstance(message, bytes) else str(message)
     if condition in OK_CONDITIONS:
         m.solutions.load_from(res)
-    return ("optimal" if condition in OK_CONDITIONS else "failed"), message, iterations[0]
+    return ("optimal" if condition in OK_CONDITIONS else "failed"), message, iterations[0], None
 
 
 def compiled(m: pyo.ConcreteModel, options: dict | None = None):
     """The model's compiled problem (model.casadi_route), made once per model and Ipopt options
-    and made again if components were added, removed or (de)activated since."""
-    from model.casadi_route import compile_model, fingerprint
+    and made again if the model was edited since (model.ocp.snapshot: a component added,
+    removed or (de)activated, an expression replaced, another reported series)."""
+    from model.casadi_route import compile_model
     cache = m.__dict__.setdefault("_compiled", {})
     key = repr(sorted((options or {}).items()))
     cp = cache.get(key)
-    if cp is None or cp.fingerprint != fingerprint(m):
+    if cp is None or not same_snapshot(cp.snapshot, snapshot(m)):
         cp = cache[key] = compile_model(m, options)
     return cp
 
 
-def _solve_compiled(m: pyo.ConcreteModel, options: dict | None) -> tuple[str, str, int]:
+def _solve_compiled(m: pyo.ConcreteModel, options: dict | None):
     """Pyomo -> CasADi -> CasADi's Ipopt, from the model's current Params and variable values."""
     from model.casadi_route import solve_compiled
-    status, message, iterations, _ = solve_compiled(compiled(m, options))
-    return status, message, iterations
+    cp = compiled(m, options)
+    status, message, iterations, _ = solve_compiled(cp)
+    return status, message, iterations, cp
 
 
 def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None = None) -> Result:
@@ -198,8 +143,9 @@ def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None =
                       "solving by the reference route", stacklevel=2)
         route, run = "reference", _solve_reference
     t0 = time.perf_counter()
+    cp = None
     try:
-        status, message, iterations = run(m, options)
+        status, message, iterations, cp = run(m, options)
         trace = ""
     except Exception as exc:  # not Ipopt failing to converge (that returns a status): an error
         status, message, iterations, trace = "error", f"{type(exc).__name__}: {exc}", 0, tb.format_exc()
@@ -208,19 +154,8 @@ def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None =
     t1 = time.perf_counter()
     if status == "optimal":
         try:
-            series = collect(m)
-            known = {id(m.E_dot[u.name, t]): E for u in m.units
-                     for t, E in zip(m.nodes, series[f"{u.name}_metabolic_rate_w"])}
-            value = evaluator(known)
-            c = m.cost_constants
-            J, J_phy, J_track = value(m.J), value(m.J_phy), value(m.J_track)
-            terms = {"J": J, "J_phy": J_phy, "J_track": J_track}
-            shares = {"phy_share": c.s_phy * J_phy / J if J else math.nan}
-            if hasattr(m, "J_meta_part"):
-                terms |= {"J_meta_part": value(m.J_meta_part), "J_act_part": value(m.J_act_part)}
-                shares["meta_share"] = terms["J_meta_part"] / J_phy
-            terms |= {"int_metabolic_J": value(m.int_E), "int_a2_s": value(m.int_a2)}
-            terms |= eq24_terms(terms["int_metabolic_J"], terms["int_a2_s"], _v(m.meta_norm), _v(m.T), c)
+            series, terms = read_solution(m, cp)
+            shares = shares_of(terms, m)
         except Exception as exc:  # reading the solution failed: an error, not a solver failure
             status, message, trace = "error", f"{type(exc).__name__}: {exc}", tb.format_exc()
             terms, shares, series = {}, {}, pd.DataFrame()
@@ -230,17 +165,6 @@ def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None =
                   timings={"build_s": getattr(m, "build_seconds", math.nan), "solve_s": solve_s,
                            "results_s": results_s},
                   series=series, traceback=trace, route=route)
-
-
-def eq24_terms(int_metabolic_J: float, int_a2_s: float, meta_norm: float, T: float, c) -> dict[str, float]:
-    """The two terms of eq. 2.4 at a solution, whichever cost it minimised: unweighted and
-    unscaled, meta_term = (1/T) int E_dot dt / (m dx) (W/(kg m); W/kg for the isometric task) and
-    act_term = (1/T) int sum a^2 dt (dimensionless), and scaled by the constants `c`
-    (s_meta meta_term, s_act act_term): the quantities the scaling rule
-    (model/cost_scaling.py) makes equal at its reference simulation."""
-    meta, act = int_metabolic_J / meta_norm / T, int_a2_s / T
-    return {"meta_term": meta, "act_term": act, "meta_term_scaled": c.s_meta * meta,
-            "act_term_scaled": c.s_act * act}
 
 
 def error_result(exc: BaseException, seed: int) -> Result:

@@ -84,20 +84,16 @@ def simulate(processed: Path, trial: str, fibres: str, cost: str, seed: int = 0,
 
 
 def add_ankle_support(result: Result, m) -> None:
-    """The ankle support the problem used, and the reserve's torque (series) and its share of the
-    net ankle torque, int |tau_res| dt / int |tau_mus + tau_res| dt, in the result's terms."""
+    """The ankle support the problem used and, with a reserve, its share of the net ankle
+    torque, int |tau_res| dt / int |tau_mus + tau_res| dt, from the reported series."""
     import numpy as np
     result.terms["ankle_support"] = m.ankle_support
     if not (result.ok and m.ankle_support == "reserve"):
         return
-    import pyomo.environ as pyo
-    from model.ocp import reserve_torque
-    tau = np.array([pyo.value(reserve_torque(m, t)) for t in m.nodes])
-    result.series["ankle_reserve_torque_nm"] = tau
-    net = result.series["ankle_muscle_torque_nm"].to_numpy() + tau
-    t = result.series["time_s"].to_numpy()
+    s = result.series
+    tau, t = s["ankle_reserve_torque_nm"].to_numpy(), s["time_s"].to_numpy()
+    net = s["ankle_muscle_torque_nm"].to_numpy() + tau
     result.terms["reserve_share"] = float(np.trapezoid(np.abs(tau), t) / np.trapezoid(np.abs(net), t))
-    result.terms["J_reserve"] = float(pyo.value(m.J_reserve))
 
 
 def write_result(result: Result, out: Path, stem: str, extra: dict | None = None) -> Path:

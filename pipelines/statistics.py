@@ -49,6 +49,10 @@ def simulation_row(r: dict, processed: Path) -> dict:
            **_support(r, meta), **_constants(r)}
     if r["status"] != "optimal":
         return row
+    # every term the model reported (model.reporting: the objective and its scalar named
+    # Expressions, a user's own among them), after the columns above
+    row |= {f"term_{k}": v for k, v in r.get("terms", {}).items()
+            if isinstance(v, (int, float)) and k not in row}
     s = pd.read_csv(r["series_file"])
     t = s.time_s.to_numpy()
     for i in ("pf1", "pf2", "df"):
@@ -69,7 +73,7 @@ def simulation_row(r: dict, processed: Path) -> dict:
 
 def _constants(r: dict) -> dict:
     """The eq. 2.4 constants the simulation ran with (its job's settings) and its two unweighted
-    terms there (model.results.eq24_terms; for either cost)."""
+    terms there (model.ocp.add_cost_integrals; for either cost)."""
     # a min-activation run does not read them (model.cost_scaling.settings_for_cost): NaN there
     c = (r.get("settings") or {}).get("cost_constants", {}) if r.get("cost") != "act" else {}
     t = r.get("terms", {})
@@ -95,7 +99,7 @@ def simulations_table(rows: list[dict], processed: Path) -> pd.DataFrame:
             df[c] = np.nan
     df["condition"] = [f"{c:g}rpm_{t:g}Nm" if task != "isometric" else "isometric"
                        for c, t, task in zip(df.cadence_rpm, df.torque_nm, df.task)]
-    return df[SIMULATION_COLUMNS + ["condition"]]
+    return df[SIMULATION_COLUMNS + ["condition"] + [c for c in df.columns if c.startswith("term_")]]
 
 
 def ratio_table(sims: pd.DataFrame) -> pd.DataFrame:

@@ -217,3 +217,130 @@ def test_the_compiled_route_tests_pass_in_a_fresh_process():
     skipped = int(m.group(1)) if (m := re.search(r"(\d+) skipped", last)) else 0
     # all but this test ran there (this one skips where the compiled route loads)
     assert "failed" not in last and "error" not in last and skipped == 1 and passed >= 10, last
+
+
+# --- One model, one truth: what is reported is the solved model's own expressions -----------
+PASSIVE_ANKLE_STIFFNESS = 5.0  # N m/rad: an edit a user might make, not a modelling constant
+
+
+def _edit_declaration(m):
+    """A user's edit of a built model: every metabolic rate doubled, and a passive ankle torque
+    -k q_ankle added to the muscles' (so the skeleton dynamics see it too)."""
+    for k in m.E_dot:
+        m.E_dot[k].set_value(2 * m.E_dot[k].expr)
+    for t in m.t:
+        m.tau_mus["ankle", t].set_value(m.tau_mus["ankle", t].expr - PASSIVE_ANKLE_STIFFNESS * m.q["ankle", t])
+
+
+@pytest.mark.parametrize("route", ["compiled", "reference"])
+def test_an_edited_declaration_is_what_is_reported(processed, route):
+    """The series, terms and shares follow an edit of the model's expressions on both routes:
+    each reported value is recomputed here with the library's numpy functions from the reported
+    series and must show the edit."""
+    from model.metabolics import metabolic_rate
+    from model.muscle_paths import load_paths
+    from model.muscle_tendon_unit import normalised_shortening_velocity
+    from model.ocp import numeric_units
+    tr, sm = load_inputs(processed, "C01_100rpm_13Nm")
+    plain = build_problem(tr, sm, "slow-fast", "meta", seed=0)
+    before = solve(plain, route=route)  # solved once unedited: the edit must not reuse its solver
+    m = plain
+    _edit_declaration(m)
+    set_trial(m, tr, sm, seed=0)
+    r = solve(m, route=route)
+    assert before.ok and r.ok, (before.message, r.message)
+    s = r.series
+    t = s.time_s.to_numpy()
+    rates = []
+    for u in numeric_units(m):
+        v_norm = normalised_shortening_velocity(s[f"{u.name}_fibre_velocity_m_s"].to_numpy(), u.mtu, u.fibre.V0)
+        E = metabolic_rate(s[f"{u.name}_activation"].to_numpy(), v_norm, u.mtu, u.fibre, m.metabolic_scaling, m.curves)
+        np.testing.assert_allclose(s[f"{u.name}_metabolic_rate_w"], 2 * E, rtol=1e-9, atol=1e-12, err_msg=u.name)
+        rates.append(2 * E)
+    assert r.terms["int_E"] == pytest.approx(np.trapezoid(sum(rates), t), rel=1e-9)
+    meta_part = (m.w_meta.value * m.s_meta.value * r.terms["int_E"] / m.meta_norm.value / m.T.value)
+    assert r.terms["J_meta_part"] == pytest.approx(meta_part, rel=1e-9)
+    assert r.shares["meta_share"] == pytest.approx(meta_part / r.terms["J_phy"], rel=1e-9)
+    # the ankle torque: the units' forces on their moment arms, plus the passive torque
+    scale = tr.meta["mtu_scale"]
+    angles = {"knee_flexion": s.knee_angle_rad.to_numpy(), "ankle_dorsiflexion": s.ankle_angle_rad.to_numpy()}
+    arms = {p: load_paths()[p].scaled(scale).moment_arm("ankle_dorsiflexion", angles) for p in ("gasmed_r", "tibant_r")}
+    tau = (arms["gasmed_r"] * (s.pf1_force_n + s.pf2_force_n) + arms["tibant_r"] * s.df_force_n
+           - PASSIVE_ANKLE_STIFFNESS * s.ankle_angle_rad)
+    np.testing.assert_allclose(s.ankle_muscle_torque_nm, tau, rtol=1e-9, atol=1e-9)
+    # and the optimum is another problem's: the unedited model's metabolic rates are half
+    assert abs(r.objective - before.objective) > 1e-3 * abs(before.objective)
+
+
+def test_a_users_term_is_reported(processed):
+    import pyomo.environ as pyo
+
+    def fatigue(m):
+        m.J_fatigue = pyo.Expression(expr=sum(m.h * m.a[i, t] ** 3 for i in m.UNITS for t in m.interior) / m.T)
+        return m.J_fatigue
+
+    tr, sm = load_inputs(processed, "C01_isometric")
+    fast = solve(build_problem(tr, sm, "slow-fast", fatigue, seed=0), route="compiled")
+    ref = solve(build_problem(tr, sm, "slow-fast", fatigue, seed=0), route="reference")
+    assert fast.ok and ref.ok
+    assert fast.terms.keys() == ref.terms.keys() and "J_fatigue" in fast.terms
+    assert fast.terms["J_fatigue"] == pytest.approx(ref.terms["J_fatigue"], rel=1e-6)
+
+
+def _edits():
+    import pyomo.environ as pyo
+
+    def added(m):
+        m.extra = pyo.Constraint(expr=m.a["pf1", m.nodes[10]] == 0.5)
+
+    def deactivated(m):  # the activations of ten nodes set free of their dynamics
+        for i in m.UNITS:
+            for t in m.nodes[10:20]:
+                m.activation_dynamics[i, t].deactivate()
+
+    def fixed(m):
+        m.e["pf2", m.nodes[20]].fix(0.3)
+
+    return {"an added constraint": added, "a deactivated constraint": deactivated,
+            "an edited expression": _edit_declaration, "a fixed variable": fixed}
+
+
+@pytest.mark.parametrize("edit", list(_edits()))
+def test_no_edit_of_a_built_model_reuses_a_solver_made_for_another_problem(processed, tmp_path, edit):
+    """Neither the saved solver of the unedited structure (another process's) nor the one this
+    model compiled before its edit serves the edited model: each solve reaches the optimum a
+    fresh reference-route model with the same edit reaches."""
+    from model.casadi_route import compile_model
+    change = _edits()[edit]
+    tr, sm = load_inputs(processed, "C01_isometric")
+    cache = tmp_path / "c"
+    unedited = compile_model(build_problem(tr, sm, "slow-fast", "act", seed=0), cache_dir=cache)
+    # another process's model, edited after building, with the same disk cache
+    m = build_problem(tr, sm, "slow-fast", "act", seed=0)
+    change(m)
+    cp = compile_model(m, cache_dir=cache)
+    ref_model = build_problem(tr, sm, "slow-fast", "act", seed=0)
+    change(ref_model)
+    ref = solve(ref_model, route="reference")
+    assert ref.ok
+    if edit == "a fixed variable":  # a bound: the same problem's solver, which reads it at each solve
+        assert cp.key == unedited.key
+    else:
+        assert cp.key != unedited.key and not cp.loaded_from_disk
+    # this process: solved unedited first, then edited in place
+    import model.casadi_route as R
+    m2 = build_problem(tr, sm, "slow-fast", "act", seed=0)
+    first = solve(m2, route="compiled")
+    change(m2)
+    set_trial(m2, tr, sm, seed=0)
+    if edit == "a fixed variable":
+        m2.e["pf2", m2.nodes[20]].fix(0.3)  # set_trial's fresh guess leaves it fixed, at its guess
+    again = solve(m2, route="compiled")
+    assert first.ok and again.ok
+    assert abs(again.objective - ref.objective) < 1e-6 * abs(ref.objective), edit
+    assert abs(again.objective - first.objective) > 1e-6 * abs(first.objective), edit
+    # and the same edit made in a third model loads the edited problem's own saved solver
+    m3 = build_problem(tr, sm, "slow-fast", "act", seed=0)
+    change(m3)
+    again_cp = R.compile_model(m3, cache_dir=cache)
+    assert again_cp.key == cp.key and again_cp.loaded_from_disk

@@ -129,3 +129,15 @@ def test_what_ipopt_sees_equals_the_numpy_curve(name, x0):
     assert value == pytest.approx(f(x0), rel=1e-12)
     assert d1 == pytest.approx(fd1, rel=1e-6, abs=1e-9)
     assert d2 == pytest.approx(fd2, rel=1e-3, abs=1e-6)
+
+
+def test_the_lengthening_branch_is_the_cited_one():
+    """Typed from the sources, not read from the code's constants: the branch rises to Thelen's
+    (2003) maximum lengthening force, Flen = 1.8 F0, and its shape is the documented C2 rational
+    tail 1.8 - 0.8 / (1 + b u + c u^2) in u = -v, b and c matching the Hill branch's slope and
+    curvature at v = 0 (docs/modelling-choices.md). For k = 0.25: Hill's slope -(k+1)/k = -5
+    and curvature 2(k+1)/k^2 = 40, so b = 5/0.8 = 6.25 and c = b^2 + 40/1.6 = 64.0625."""
+    from model.curves import force_velocity
+    assert force_velocity(-1e7, 0.25) == pytest.approx(1.8, abs=1e-6)
+    assert force_velocity(-0.5, 0.25) == pytest.approx(1.8 - 0.8 / (1 + 6.25 * 0.5 + 64.0625 * 0.25), rel=1e-12)
+    assert force_velocity(-0.05, 0.25) == pytest.approx(1.8 - 0.8 / (1 + 6.25 * 0.05 + 64.0625 * 0.0025), rel=1e-12)

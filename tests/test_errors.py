@@ -34,22 +34,22 @@ def test_an_exception_while_solving_is_an_error_with_its_traceback(problem, monk
 
 
 def test_an_exception_while_reading_the_solution_is_an_error(problem, monkeypatch):
-    def collect(m):
+    def read_solution(m, cp=None):
         raise KeyError("no such column")
 
-    monkeypatch.setattr(results, "collect", collect)
+    monkeypatch.setattr(results, "read_solution", read_solution)
     r = solve(problem())
-    assert r.status == "error" and "KeyError" in r.message and "in collect" in r.traceback
+    assert r.status == "error" and "KeyError" in r.message and "in read_solution" in r.traceback
     assert r.series.empty
 
 
 def test_the_simulate_command_exits_non_zero_on_an_error(virtual_lab, tmp_path, monkeypatch, capsys):
     from pipelines.simulate import main
 
-    def collect(m):
+    def read_solution(m, cp=None):
         raise KeyError("no such column")
 
-    monkeypatch.setattr(results, "collect", collect)
+    monkeypatch.setattr(results, "read_solution", read_solution)
     rc = main(["--trial", "C01_isometric", "--cost", "act", "--processed", str(virtual_lab[0] / "processed"),
                "--out", str(tmp_path)])
     assert rc != 0

@@ -70,15 +70,25 @@ def test_a_failed_solve_is_marked_failed_and_leaves_no_time_series(processed, tm
 
 
 def test_a_user_defined_cost(processed):
-    # the README's example: a fatigue-like cost, sum of the integrals of a^3
+    # the README's example: a fatigue-like cost, sum of the integrals of a^3, named as a scalar
+    # Expression, so it is a reported term with no other file edited
     def fatigue(m):
-        return sum(m.h * m.a[i, t] ** 3 for i in m.UNITS for t in m.interior) / m.T
+        m.J_fatigue = pyo.Expression(expr=sum(m.h * m.a[i, t] ** 3 for i in m.UNITS for t in m.interior) / m.T)
+        return m.J_fatigue
 
     tr, sm = load_inputs(processed, "C01_60rpm_13Nm")
     r = solve(build_problem(tr, sm, "slow-fast", fatigue, seed=0))
     assert r.ok and r.shares["phy_share"] > 0.5
+    # the term is the one minimised and is what the series give: (1/T) sum_i int a^3 dt, left
+    # rectangles over the intervals as declared
+    s = r.series
+    h = np.diff(s.time_s.to_numpy())
+    cubes = sum(s[f"{i}_activation"].to_numpy()[:-1] ** 3 for i in ("pf1", "pf2", "df"))
+    assert r.terms["J_fatigue"] == pytest.approx(r.terms["J_phy"], rel=1e-12)
+    assert r.terms["J_fatigue"] == pytest.approx(np.sum(h * cubes) / s.time_s.iloc[-1], rel=1e-8)
 
 
 def test_consistent_velocities_are_forward_differences():
     q = np.array([[0.0, 1.0], [0.1, 1.2], [0.3, 1.1]])
-    np.testing.assert_allclose(consistent_velocities(q, 0.1), [[1.0, 2.0], [2.0, -1.0]])
+    # the last node's: the forward differences extrapolated linearly
+    np.testing.assert_allclose(consistent_velocities(q, 0.1), [[1.0, 2.0], [2.0, -1.0], [3.0, -4.0]])

@@ -188,16 +188,39 @@ def _last_node_velocity_error(solved, joint):
     return err
 
 
-def test_the_last_nodes_knee_velocity_follows_the_recorded_motion(solved):
-    # no tracking term sees the last node's velocities; with the last interval's knee actuator
-    # free they took arbitrary values (579 rad/s, a 12 kN m actuator) and made some problems
-    # singular. 1 rad/s: a few times the tracking error of the interior nodes.
-    assert _last_node_velocity_error(solved, "knee") < 1.0
+@pytest.mark.parametrize("joint", ["knee", "ankle"])
+def test_the_last_nodes_velocity_follows_the_recorded_motion(solved, joint):
+    # the last interval's controls move only the last node's state: untracked, the optimum let
+    # the foot go there (ankle errors 1.9-9.7 rad/s) and, with the knee actuator free, the knee
+    # (579 rad/s, a 12 kN m actuator). 1 rad/s: a few times the tracking error of the interior
+    # nodes against the recorded (spline) velocity.
+    assert _last_node_velocity_error(solved, joint) < 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="known defect of model/ocp.py (reported with issue 14): the "
-                   "activations at the last interval move only the last node's ankle velocity, which "
-                   "no tracking term sees, so the optimum lets the foot go there (errors 1.9-9.7 rad/s); "
-                   "remove this marker when the last node's state is tracked or constrained")
-def test_the_last_nodes_ankle_velocity_follows_the_recorded_motion(solved):
-    assert _last_node_velocity_error(solved, "ankle") < 1.0
+def test_the_reported_cost_integrals_are_the_trapezoid_of_the_reported_series(solved):
+    # recomputed with numpy's trapezoid rule from the series and the trial's own mass, pedal
+    # distance and duration: a change to the quadrature weights, or a term that is not the
+    # model's, fails here even when the solve succeeds
+    s, terms, meta = solved.series, solved.result.terms, solved.trial.meta
+    t = s.time_s.to_numpy()
+    units = ("pf1", "pf2", "df")
+    int_E = np.trapezoid(sum(s[f"{i}_metabolic_rate_w"].to_numpy() for i in units), t)
+    int_a2 = np.trapezoid(sum(s[f"{i}_activation"].to_numpy() ** 2 for i in units), t)
+    T = meta["duration_s"]
+    dx = meta.get("pedal_distance_m", 0.0)
+    norm = meta["model_mass_kg"] * (dx if dx > 0 else 1.0)
+    assert t[-1] == pytest.approx(T, rel=1e-12)
+    assert terms["int_E"] == pytest.approx(int_E, rel=1e-9)
+    assert terms["int_a2"] == pytest.approx(int_a2, rel=1e-9)
+    assert terms["meta_term"] == pytest.approx(int_E / norm / T, rel=1e-9)
+    assert terms["act_term"] == pytest.approx(int_a2 / T, rel=1e-9)
+    # eq. 2.5 over every node, against the forward differences of the recorded angles
+    q_exp = np.column_stack([s.knee_angle_exp_rad, s.ankle_angle_exp_rad])
+    u_fd = np.diff(q_exp, axis=0) / np.diff(t)[:, None]
+    u_exp = np.vstack([u_fd, 2 * u_fd[-1] - u_fd[-2]])
+    q_sim = np.column_stack([s.knee_angle_rad, s.ankle_angle_rad])
+    u_sim = np.column_stack([s.knee_velocity_rad_s, s.ankle_velocity_rad_s])
+    J_track = (np.sum((q_sim - q_exp) ** 2) + np.sum((u_sim - u_exp) ** 2)) / len(t)
+    assert terms["J_track"] == pytest.approx(J_track, rel=1e-6, abs=1e-15)
+    if solved.cost == "act":
+        assert terms["J_phy"] == pytest.approx(int_a2 / T, rel=1e-9)

@@ -41,6 +41,34 @@ def test_anova_f_statistic_matches_a_hand_computation():
     assert F == pytest.approx(t**2, rel=1e-9)
 
 
+def test_the_anova_is_within_subject():
+    """Cyclists that differ far more from each other than the costs differ within each of
+    them: a small cost effect that only a repeated-measures ANOVA finds. Expected values from
+    outside the code: its degrees of freedom for 6 cyclists x 2 costs x 3 conditions, and its
+    cost F as the squared paired t of each cyclist's mean difference over the conditions."""
+    from scipy import stats as sps
+    rng = np.random.default_rng(7)
+    rows = []
+    conditions = ["60rpm_44Nm", "60rpm_13Nm", "80rpm_14Nm"]
+    for s in range(6):
+        subject = rng.normal(0, 1.0)
+        for cost in ("act", "meta"):
+            for cond in conditions:
+                rows.append({"cyclist": f"S{s}", "cost": cost, "condition": cond,
+                             "ratio": 2 + subject + (0.1 if cost == "meta" else 0) + rng.normal(0, 0.03)})
+    d = pd.DataFrame(rows)
+    # a between-subject test of the same data misses the effect (the construction is sound)
+    assert sps.f_oneway(d[d.cost == "act"].ratio, d[d.cost == "meta"].ratio).pvalue > 0.5
+    res = anova_and_posthoc(d)
+    a = res[res.test == "rm_anova"].set_index("effect")
+    assert a.df.to_dict() == {"cost": "1, 5", "condition": "2, 10", "cost:condition": "2, 10"}
+    diff = d.pivot_table(index="cyclist", columns="cost", values="ratio", aggfunc="mean")
+    diff = diff.meta - diff.act
+    t = diff.mean() / (diff.std(ddof=1) / np.sqrt(len(diff)))
+    assert a.loc["cost", "statistic"] == pytest.approx(t**2, rel=1e-9)
+    assert a.loc["cost", "p_value"] < 1e-3
+
+
 def test_table1_means_and_sds():
     d = _data(cost_effect=0.5)
     t = table1(d)
