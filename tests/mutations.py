@@ -34,7 +34,7 @@ M = [
  ("anova-between-subject", "pipelines/statistics.py", '        res = AnovaRM(complete, depvar=dv, subject="cyclist", within=["cost", "condition"]).fit()\n',
      '        import statsmodels.formula.api as smf, statsmodels.api as sm; _t = sm.stats.anova_lm(smf.ols(f"{dv} ~ C(cost) * C(condition)", complete).fit(), typ=2).drop("Residual"); _t = _t.assign(**{"F Value": _t.F, "Num DF": _t.df, "Den DF": float(len(complete) - 6), "Pr > F": _t["PR(>F)"]}); _t.index = ["cost", "condition", "cost:condition"]; res = type("R", (), {"anova_table": _t})()\n',
      ["tests/test_statistics.py"]),
- ("fv-lengthening-plateau-1.5", "model/defaults.py", "    fv_ecc_max: float = 1.8", "    fv_ecc_max: float = 1.5", ["tests/test_curves.py"]),
+ ("fv-lengthening-plateau-1.5", "model/defaults.py", "    fv_ecc_max: float = 1.8", "    fv_ecc_max: float = 1.5", ["tests/test_curves.py::test_the_lengthening_branch_is_the_cited_one"]),
  ("cost-integrals-rectangles", "model/ocp.py", "    return sum(w[t] * f(i, t) for i in m.UNITS for t in m.nodes)", "    return sum(m.h * f(i, t) for i in m.UNITS for t in m.nodes)",
      [PHYS + "::test_the_reported_cost_integrals_are_the_trapezoid_of_the_reported_series"]),
  ("foot-inertia-zero", "model/skeleton.py", "*leg.shank.inertia, *leg.foot.inertia]", "*leg.shank.inertia, 0.0, 0.0, 0.0]", ["tests/test_ocp.py::test_skeletal_equations_reproduce_inverse_dynamics"]),
