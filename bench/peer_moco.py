@@ -47,7 +47,7 @@ def project_runs(processed: Path, repeats: int) -> tuple[list[dict], "object"]:
     set-up) and warm (median of `repeats`)."""
     from model.ocp import build_model, set_trial
     from model.results import solve
-    from pipelines.simulate import load_inputs
+    from pipelines.study.simulate import load_inputs
     tr, sm = load_inputs(processed, TRIAL)
     t0 = time.perf_counter()
     m = build_model("slow-fast", "act", nodes=len(tr.grid) - 1)
@@ -150,7 +150,7 @@ def moco_run(processed: Path, out: Path, hessian: str) -> None:
     package the project loads."""
     import json
     from model.ocp import build_model, set_trial
-    from pipelines.simulate import load_inputs
+    from pipelines.study.simulate import load_inputs
     tr, sm = load_inputs(processed, TRIAL)
     m = build_model("slow-fast", "act", nodes=len(tr.grid) - 1)
     set_trial(m, tr, sm, seed=0)
@@ -204,7 +204,7 @@ def main(argv=None) -> int:
         return 0
     import tempfile
     import pandas as pd
-    from pipelines.atomic import write_atomic
+    from pipelines.runtime.atomic import write_atomic
     load = os.getloadavg()
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
     rows, project = project_runs(args.processed, args.repeats)

@@ -8,7 +8,7 @@ series and cost terms). The median over those simulations of update + solve + re
 stage `warm_total`. Writes paper/results/bench_simulation.csv (task, stage, seconds,
 ipopt_iterations; per-simulation stages are medians, with their iteration counts) and prints the
 machine's load, since on a shared machine every time is inflated by it. Needs processed trials
-(python -m pipelines.process).
+(python -m pipelines.processing).
 """
 from __future__ import annotations
 
@@ -28,10 +28,10 @@ TRIALS = {"pedalling": ["C01_100rpm_13Nm", "C02_60rpm_44Nm", "C03_120rpm_13Nm", 
 def bench(processed: Path, task: str, trials: list[str], repeats: int, route: str | None) -> list[dict]:
     from model.ocp import build_model, set_trial
     from model.results import compiled, solve
-    from pipelines.simulate import load_inputs
+    from pipelines.study.simulate import load_inputs
     inputs = [load_inputs(processed, t) for t in trials if (processed / t.split("_")[0] / f"{t}.csv").is_file()]
     if not inputs:
-        raise FileNotFoundError(f"{processed}: none of the trials {trials}; run python -m pipelines.process")
+        raise FileNotFoundError(f"{processed}: none of the trials {trials}; run python -m pipelines.processing")
     t0 = time.perf_counter()
     m = build_model("slow-fast", "meta", nodes=len(inputs[0][0].grid) - 1)
     build = time.perf_counter() - t0
@@ -99,7 +99,7 @@ def _current(args) -> bool:
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     import pandas as pd
-    from pipelines.atomic import write_atomic, write_text_atomic
+    from pipelines.runtime.atomic import write_atomic, write_text_atomic
     if args.if_stale and _current(args):
         print(f"{args.out} is current (same code and trials): not measured again")
         return 0

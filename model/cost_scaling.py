@@ -35,7 +35,7 @@ from model.defaults import CostConstants, ModelSettings
 #: 0.01-1), and the metabolic term is scaled to it.
 RULE_S_ACT = 1.0
 #: w_meta of the rule (w_act = 1 - w_meta): the lowest value of the robustness grid
-#: (pipelines.robustness.W_META_VALUES) at which every pedalling simulation of the study keeps the
+#: (pipelines.study.robustness.W_META_VALUES) at which every pedalling simulation of the study keeps the
 #: metabolic share of J_phy above the study's 0.7 with s_meta from the rule (at 0.9, 60 rpm /
 #: 44 N m had 0.67); chosen by that constraint alone. No w_meta up to 0.99 brings the isometric
 #: task there (docs/modelling-choices.md, "The scaling rule").

@@ -83,7 +83,7 @@ PEAK_EFFICIENCY_SLOW = 0.30
 PEAK_EFFICIENCY_FAST = 0.23
 #: Published (slow, fast) peak efficiencies the calibration can take, by source name; the first
 #: entry is the default (the two constants above). The robustness study runs every entry
-#: (pipelines/robustness.py); docs/modelling-choices.md cites each.
+#: (pipelines/study/robustness.py); docs/modelling-choices.md cites each.
 PEAK_EFFICIENCY_SOURCES: dict[str, tuple[float, float]] = {
     "barclay2004": (PEAK_EFFICIENCY_SLOW, PEAK_EFFICIENCY_FAST),
     # the same paper's net efficiency (work over initial + recovery enthalpy, 10 contractions):
@@ -127,7 +127,7 @@ DEFAULT_COST_CONSTANTS = CostConstants()
 #: condition and fibre combination, solved under the min-activation cost with seed 0 (study 2.6
 #: leaves the choice open; docs/modelling-choices.md, "The scaling rule"). A batch without this
 #: trial (a user's own recordings) takes its first slow-fast pedalling trial at the lowest
-#: cadence instead (pipelines.study.reference_trial).
+#: cadence instead (pipelines.study.run.reference_trial).
 REFERENCE_SIMULATION = ("C01", "60rpm_13Nm", "slow-fast")
 
 

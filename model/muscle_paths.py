@@ -1,7 +1,7 @@
 """Muscle-tendon lengths and moment arms as polynomials of the joint angles.
 
 Fitted to the reference model's paths (OpenSim 4.6, LaiUhlrich2022.osim) by
-`python -m pipelines.fit_muscle_paths`, which writes `model/data/muscle_paths.json` with the fit's
+`python -m pipelines.refit.muscle_paths`, which writes `model/data/muscle_paths.json` with the fit's
 errors; the pipeline and the optimal-control problem then need no OpenSim, and Pyomo
 differentiates the polynomials exactly.
 
@@ -91,7 +91,7 @@ def fit_design(x: Sequence, exponents) -> "np.ndarray":  # noqa: F821
 def load_paths(path: Path = DATA_FILE) -> dict[str, MusclePath]:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: fitted muscle paths missing; run "
-                                "`python -m pipelines.fit_muscle_paths` (needs the opensim extra)")
+                                "`python -m pipelines.refit.muscle_paths` (needs the opensim extra)")
     data = json.loads(path.read_text())
     return {name: MusclePath(name=name, coordinates=tuple(d["coordinates"]),
                              exponents=tuple(tuple(e) for e in d["exponents"]),

@@ -474,7 +474,7 @@ def structure_key_settings(settings: ModelSettings, cost: str | Callable,
     m.cost_constants as numbers, so its constants stay part of the structure), and whether the
     plantarflexor has the strength setting's F0 ("none" and "reserve" share a structure:
     `set_ankle_support`). One model from `build_model` serves every trial, fibre combination,
-    cost constant and ankle support with the same key (pipelines.simulate.model_for)."""
+    cost constant and ankle support with the same key (pipelines.study.simulate.model_for)."""
     built_in = isinstance(cost, str) or cost in COSTS.values()
     if built_in:
         settings = replace(settings, cost_constants=CostConstants())
@@ -502,7 +502,7 @@ def structure_spec(n_fibres: int, cost_fn: Callable, nodes: int, settings: Model
 
 
 def set_trial(m: pyo.ConcreteModel, trial, subject_model, seed: int = 0) -> None:
-    """Put one processed trial (pipelines.processed.ProcessedTrial) and its cyclist's calibrated
+    """Put one processed trial (pipelines.processing.processed.ProcessedTrial) and its cyclist's calibrated
     model (SubjectModel) into a model from `build_model`, and a fresh random initial guess
     (`random_initial_guess`). Every Param that depends on the trial is set here."""
     t0 = time.perf_counter()

@@ -15,15 +15,15 @@ from pipelines.side_jobs import in_two
 
 def draw_study_figures(sims: pd.DataFrame, by_id: dict, processed: Path, out: Path,
                        halves: tuple[Sequence[str], Sequence[str]] | None = None) -> tuple[list[Path], dict]:
-    """pipelines.study.study_figures for every study figure: (paths written, {figure: why it
+    """pipelines.study.run.study_figures for every study figure: (paths written, {figure: why it
     failed}). `halves` (the forked copy's figures, this process's): drawn at once on two cores;
     None draws them all here, one after the other (one core, or a process with threads)."""
-    from pipelines.study import STUDY_FIGURES, study_figures
+    from pipelines.study.run import STUDY_FIGURES, study_figures
     if halves is None:
         return study_figures(sims, by_id, processed, out)
     # imported before the fork, so that the copy has them too (if the side process has not
     # drawn yet: a rerun in which only the results changed)
-    import pipelines.figures, pipelines.real_cyclist, pipelines.results_figures  # noqa: F401, E401
+    import pipelines.figures.paper, pipelines.figures.real_cyclist, pipelines.figures.results  # noqa: F401, E401
     import matplotlib.backends.backend_pdf  # noqa: F401
     beside, here = (tuple(h) for h in halves)
     here += tuple(n for n in STUDY_FIGURES if n not in beside + here)  # none left out

@@ -19,16 +19,17 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
+from pipelines import REPOSITORY
 from pipelines.side_jobs import SideJobError, SideJobs
-from pipelines.stage_cache import Stage, stamp_path
-from pipelines.executor import add_scheduler_option, executor_note
+from pipelines.runtime.stage_cache import Stage, stamp_path
+from pipelines.runtime.executor import add_scheduler_option, executor_note
 
 StageFn = tuple[str, Callable[[argparse.Namespace], None]]
-#: the stage modules a stage runs (what they import is found by pipelines.stage_cache)
-PROCESSING_CODE = ("pipelines.process", "pipelines.process_opensim", "pipelines.velocity_at_peak_force")
-VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.__main__", "pipelines.virtual_lab.figure")
-FIGURES_CODE = ("pipelines.figures",)
-RESULTS_CODE = ("pipelines.study", "pipelines.figure_jobs")
+#: the stage modules a stage runs (what they import is found by pipelines.runtime.stage_cache)
+PROCESSING_CODE = ("pipelines.processing.process", "pipelines.processing.opensim_cyclist", "pipelines.study.velocity_at_peak_force")
+VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.record", "pipelines.figures.virtual_lab")
+FIGURES_CODE = ("pipelines.figures.paper",)
+RESULTS_CODE = ("pipelines.study.run", "pipelines.figure_jobs")
 #: the result figures are drawn beside (pipelines.figure_jobs), on both cores while this process
 #: computes the statistics: these in a forked copy of the side process, the others in the side
 #: process itself; about half the drawing CPU each (measured: fig5 and fig4 against fig2, fig6,
@@ -45,13 +46,13 @@ def _side(args: argparse.Namespace) -> SideJobs:
 
 def _lab_figures(raw: Path, truth: Path, out_dir: Path) -> list[Path]:
     """The virtual lab's two figures (a side job)."""
-    from pipelines.virtual_lab.figure import lab_vs_real_figure, virtual_lab_figure
+    from pipelines.figures.virtual_lab import lab_vs_real_figure, virtual_lab_figure
     return virtual_lab_figure(raw, truth, out_dir) + lab_vs_real_figure(truth, out_dir)
 
 
 def _figure(name: str, out_dir: Path, processed: Path) -> list[Path]:
     """Figure 1 or 3 (a side job)."""
-    from pipelines import figures
+    from pipelines.figures import paper as figures
     return figures.FIGURES[name](out_dir, processed)
 
 
@@ -65,7 +66,7 @@ def _reused(args: argparse.Namespace, stage: str, record: dict) -> None:
 
 
 def _virtual_lab_stage(args: argparse.Namespace) -> Stage:
-    from pipelines.reference_data import reference_dir
+    from pipelines.recordings.reference_data import reference_dir
     return Stage("virtual lab", stamp_path(args.out / "figures", "virtual_lab"),
                  inputs=[args.raw, args.truth, reference_dir()], code=VIRTUAL_LAB_CODE,
                  options={"seed": args.seed, "raw": str(args.raw), "truth": str(args.truth),
@@ -84,7 +85,7 @@ def _virtual_lab(args: argparse.Namespace) -> None:
     if record is not None:
         return _reused(args, "virtual lab", record)
     stage.begin()
-    from pipelines.virtual_lab.__main__ import record_cohort, stale_lab_recordings
+    from pipelines.virtual_lab.record import record_cohort, stale_lab_recordings
     stale = stale_lab_recordings(args.raw, args.seed)
     if stale:
         print(f"  {args.raw}: the virtual lab's recordings were {stale}: recording them again")
@@ -128,7 +129,7 @@ def _collect(args: argparse.Namespace, name: str) -> None:
 def _processing_stage(args: argparse.Namespace) -> Stage:
     """Processing's inputs: the recordings, the lab's truth (validation), the reference data (the
     reference model, the real cyclist) and the real cyclist's folder; its options as given."""
-    from pipelines.reference_data import reference_dir
+    from pipelines.recordings.reference_data import reference_dir
     real = [Path(args.real_cyclist)] if args.real_cyclist is not None else []
     return Stage("processing", stamp_path(args.processed, "processing"),
                  inputs=[args.raw, args.truth, reference_dir(), *real], code=PROCESSING_CODE,
@@ -160,7 +161,7 @@ def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Pa
     """Processing proper: the cohort here, the real cyclist beside it; then the velocity table of
     every processed trial. Returns the trials that failed (name: why), the real cyclist's too."""
     import json
-    from pipelines.process import main as process
+    from pipelines.processing.process import main as process
     argv = ["--raw", str(args.raw), "--out", str(args.processed), "--validation", str(validation)]
     if any(args.truth.glob("*/*_truth.json")):
         argv += ["--truth", str(args.truth)]
@@ -175,7 +176,7 @@ def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Pa
     finally:  # the real cyclist's folder is whole before anything reads data/processed
         real_failed = _finish_real_cyclist(args, real)
     if any(args.processed.glob("*/*.csv")):
-        from pipelines.velocity_at_peak_force import write_velocity_table
+        from pipelines.study.velocity_at_peak_force import write_velocity_table
         write_velocity_table(args.processed, velocity)
         print(f"  wrote {velocity}")
     report = args.processed / "processing_report.json"
@@ -185,7 +186,7 @@ def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Pa
 
 def _real_cyclist_job(folder: Path, processed: Path) -> tuple[int, dict[str, str]]:
     """The OpenSim route for one cyclist folder (a side job): (trials processed, failed)."""
-    from pipelines.process_opensim import process_cyclist_folder
+    from pipelines.processing.opensim_cyclist import process_cyclist_folder
     r = process_cyclist_folder(folder, processed)
     return len(r.processed), dict(r.failed)
 
@@ -256,7 +257,7 @@ def _figures(args: argparse.Namespace) -> None:
 def _study(args: argparse.Namespace) -> None:
     """The batch (cached per simulation), then statistics and figures 2 and 4-7, reused when
     simulations.csv, the results' time series, the processed trials and their code are unchanged."""
-    from pipelines.study import run_simulations
+    from pipelines.study.run import run_simulations
     try:
         sims, rows, batch, scaling = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only,
                                                      scheduler=args.scheduler)
@@ -304,9 +305,9 @@ def _study_results(args: argparse.Namespace, sims, rows: list[dict], by_id: dict
         args.reused.add("results")
         return pickle.loads(tables_file.read_bytes()), [Path(p) for p in record["figures"]], {}
     stage.begin()
-    from pipelines.atomic import write_atomic
+    from pipelines.runtime.atomic import write_atomic
     from pipelines.figure_jobs import draw_study_figures
-    from pipelines.study import STUDY_FIGURES, study_statistics
+    from pipelines.study.run import STUDY_FIGURES, study_statistics
     side = _side(args)
     halves = (BESIDE_FIGURES, tuple(n for n in STUDY_FIGURES if n not in BESIDE_FIGURES)) if side.enabled else None
     beside = side.submit(draw_study_figures, sims, by_id, args.processed, args.out, halves)
@@ -328,7 +329,7 @@ def _benchmark(args: argparse.Namespace) -> None:
     import subprocess
     from model.solver import without_foreign_casadi
     if (args.processed / "C01" / "C01_100rpm_13Nm.csv").is_file():
-        bench = Path(__file__).resolve().parents[1] / "bench" / "simulation.py"
+        bench = REPOSITORY / "bench" / "simulation.py"
         argv = ["--processed", str(args.processed), "--out", str(args.out / "results" / "bench_simulation.csv")]
         spec = importlib.util.spec_from_file_location("bench_simulation", bench)
         module = importlib.util.module_from_spec(spec)
@@ -346,14 +347,14 @@ def _check_setup() -> int:
     the OpenSim route (processing), and OpenSim and casadi cannot share one process."""
     import subprocess
     from model.solver import default_route, without_foreign_casadi
-    from pipelines.check_setup import checked_routes, main as check_setup
+    from pipelines.runtime.check_setup import checked_routes, main as check_setup
     routes = {"reference"} | ({"compiled"} if default_route() == "compiled" else set())
     if checked_routes(routes) == routes:  # milliseconds: nothing the checks depend on changed
         print(f"solver chain OK ({', '.join(sorted(routes))} route: as last checked, nothing it "
               "depends on has changed)")
         return 0
     if "compiled" in routes:
-        rc = subprocess.run([sys.executable, "-m", "pipelines.check_setup", "--route", "compiled"],
+        rc = subprocess.run([sys.executable, "-m", "pipelines.runtime.check_setup", "--route", "compiled"],
                             env=without_foreign_casadi()).returncode
         if rc:
             return rc
@@ -402,7 +403,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.processed is None:  # another --raw must not mix with the cohort's processed trials
         args.processed = Path("data/processed") if default_raw else args.out / "processed"
     if args.real_cyclist is None and default_raw:
-        from pipelines.reference_data import real_cyclist_dir
+        from pipelines.recordings.reference_data import real_cyclist_dir
         args.real_cyclist = real_cyclist_dir()
     args.real_cyclist = None if str(args.real_cyclist).lower() == "none" else args.real_cyclist
     if _check_setup() != 0:
@@ -428,7 +429,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name in list(args.pending):  # side jobs whose stage did not collect them (it failed)
             _collect(args, name)
         if args.study is not None:
-            from pipelines.report import write_report
+            from pipelines.report.write import write_report
             try:
                 report = write_report(args.out, args.study, dict(timings), args.processed,
                                       args.out / "results" / "pipeline_validation.csv")

@@ -111,7 +111,7 @@ class SideJobs:
         for _ in range(2):
             if self._pool is None:
                 # fork: the child starts with what this process has imported; it never needs
-                # casadi (figures, the OpenSim route), so OpenSim's libcasadi (pipelines.batch)
+                # casadi (figures, the OpenSim route), so OpenSim's libcasadi (pipelines.study.batch)
                 # is no matter
                 self._pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"),
                                                  initializer=_lower_priority)

@@ -53,8 +53,8 @@ def nl_value_and_derivatives(expr_of, x0):
 def virtual_lab(tmp_path_factory):
     """The virtual lab's cohort (seed 0), recorded and processed once per test session:
     (root, processing report); root holds raw/, truth/ and processed/."""
-    from pipelines.process import process_all
-    from pipelines.virtual_lab.__main__ import record_cohort
+    from pipelines.processing.process import process_all
+    from pipelines.virtual_lab.record import record_cohort
 
     root = tmp_path_factory.mktemp("virtual_lab")
     record_cohort(root / "raw", root / "truth", seed=0, verbose=False)

@@ -1,5 +1,5 @@
 """Task functions for tests/test_dask.py and tests/test_batch.py, in a module of their own: Dask workers (and the worker
-processes of pipelines.executor) receive functions by reference and must be able to import them,
+processes of pipelines.runtime.executor) receive functions by reference and must be able to import them,
 which a function defined inside a test is not."""
 from __future__ import annotations
 
@@ -24,10 +24,10 @@ def square_or_die(x: int, flag_dir: str) -> int:
 
 
 def run_job_noting_environment(job, processed, key):
-    """pipelines.batch.run_job, with what the worker process saw recorded in the result's
+    """pipelines.study.batch.run_job, with what the worker process saw recorded in the result's
     metadata: its LD_LIBRARY_PATH, process id and where `pipelines` was imported from."""
     import pipelines
-    from pipelines.batch import run_job
+    from pipelines.study.batch import run_job
     result, extra = run_job(job, processed, key)
     return result, extra | {"worker_ld_library_path": os.environ.get("LD_LIBRARY_PATH", ""),
                             "worker_pid": os.getpid(), "worker_pipelines": pipelines.__file__}
@@ -59,15 +59,15 @@ class InlineExecutor:
         pass
 
     def run(self, fn, tasks):
-        from pipelines.executor import Outcome
+        from pipelines.runtime.executor import Outcome
         for key, args in tasks.items():
             yield Outcome(key, value=fn(*args))
 
 
 def _slow_write_atomic(target, write):
-    """pipelines.atomic.write_atomic, holding its temporary file for RACE_HOLD_S seconds: long
+    """pipelines.runtime.atomic.write_atomic, holding its temporary file for RACE_HOLD_S seconds: long
     enough for the other run to start, look for stale files and try to write the same key."""
-    from pipelines.atomic import write_atomic
+    from pipelines.runtime.atomic import write_atomic
 
     def slow(p):
         write(p)
@@ -78,9 +78,9 @@ def _slow_write_atomic(target, write):
 def race_main(processed: str, cache: str, wait_for_tmp: bool) -> None:
     """One run of run_batch on `cache` with one constructed job; prints its rows as JSON. With
     `wait_for_tmp`, starts once the other run is writing (a temporary file is in the cache)."""
-    import pipelines.batch as batch
-    import pipelines.simulate as simulate
-    from pipelines.batch import Job, run_batch
+    import pipelines.study.batch as batch
+    import pipelines.study.simulate as simulate
+    from pipelines.study.batch import Job, run_batch
     cache = Path(cache)
     if wait_for_tmp:
         deadline = time.monotonic() + 60

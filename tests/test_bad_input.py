@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipelines.process import Options, process_all
+from pipelines.processing.process import Options, process_all
 from pipelines.recordings import read_recording, write_recording
-from pipelines.virtual_lab.__main__ import record_cohort
+from pipelines.virtual_lab.record import record_cohort
 
 CYCLIST = "C01"
 #: three conditions keep each test's processing short; the faults need no more
@@ -367,7 +367,7 @@ def test_failed_trial_leaves_no_stale_output(raw, tmp_path):
 
 def test_command_line_exit_status_and_no_traceback(raw, tmp_path):
     edit_subject(raw, knee_width_mm=None)
-    p = subprocess.run([sys.executable, "-m", "pipelines.process", "--raw", str(raw.parent),
+    p = subprocess.run([sys.executable, "-m", "pipelines.processing.process", "--raw", str(raw.parent),
                         "--out", str(tmp_path / "processed")], capture_output=True, text=True)
     assert p.returncode == 1
     assert "Traceback" not in p.stderr and "FAILED C01: " in p.stderr and "knee_width_mm" in p.stderr
@@ -392,7 +392,7 @@ def test_subject_id_other_than_its_folder(raw, tmp_path):
 
 
 def test_isometric_task_that_fails_is_reported_and_the_rest_goes_on(raw, tmp_path, monkeypatch):
-    import pipelines.process as process
+    import pipelines.processing.process as process
 
     def broken(*a, **k):
         raise ValueError("no posture")
@@ -445,7 +445,7 @@ def test_both_rates_doubled_in_the_header(raw, tmp_path):
 
 
 def test_a_left_leg_marker_set_is_refused(raw, tmp_path):
-    from pipelines.markersets import PACKAGE_DIR
+    from pipelines.recordings.markersets import PACKAGE_DIR
     toml = tmp_path / "left.toml"
     toml.write_text((PACKAGE_DIR / "virtual_lab.toml").read_text().replace('side = "right"', 'side = "left"'))
     with pytest.raises(ValueError, match="side 'left'; the model is a right leg: mirror the recordings"):

@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import pipelines.batch as batch
-from pipelines.batch import Job, cache_key, code_version, run_batch, study_jobs
-from pipelines.study import select
+import pipelines.study.batch as batch
+from pipelines.study.batch import Job, cache_key, code_version, run_batch, study_jobs
+from pipelines.study.run import select
 
 
 @pytest.fixture(scope="module")
@@ -129,7 +129,7 @@ def test_reduced_reproduction_end_to_end(lab, tmp_path):
 
 def test_a_killed_worker_fails_only_its_own_task_which_is_retried(tmp_path):
     from dask_tasks import square_or_die  # kills its worker: always for x < 0, once for x == 13
-    from pipelines.executor import ProcessExecutor
+    from pipelines.runtime.executor import ProcessExecutor
     tasks = {f"t{x}": (x, str(tmp_path)) for x in (1, 13, 2, -1, 3, 7, 4)}
     with ProcessExecutor(2) as ex:
         out = {o.key: o for o in ex.run(square_or_die, tasks)}
@@ -147,7 +147,7 @@ def _kill_first_try(job, processed, key):
     only what the task and the file system tell them)."""
     import os
     import signal
-    from pipelines.batch import run_job  # the real one: workers do not share the parent's patches
+    from pipelines.study.batch import run_job  # the real one: workers do not share the parent's patches
     flag = processed.parent / "killed"
     if job.sim_id == "victim" and not flag.exists():
         flag.touch()
@@ -186,12 +186,12 @@ def test_stale_crash_and_temporary_files_are_cleaned(lab, tmp_path):
 INTERRUPT_SCRIPT = r'''
 import os, sys
 from pathlib import Path
-import pipelines.batch as batch
-from pipelines.batch import Job, run_batch
+import pipelines.study.batch as batch
+from pipelines.study.batch import Job, run_batch
 
 
 def job_with_pid(job, processed, key):
-    from pipelines.batch import run_job
+    from pipelines.study.batch import run_job
     (Path(os.environ["PIDS_DIR"]) / f"{os.getpid()}").touch()
     return run_job(job, processed, key)
 
@@ -281,7 +281,7 @@ def _fake_result(status, seed):
 
 
 def test_a_solver_failure_is_retried_and_an_error_is_not(lab, tmp_path, monkeypatch):
-    import pipelines.simulate as simulate_module
+    import pipelines.study.simulate as simulate_module
     job = Job("x", "pedalling", "C01_60rpm_13Nm", "slow-fast", "act", 0)
     calls = []
 
@@ -322,7 +322,7 @@ def test_a_structure_prepared_beside_a_job_is_compiled_and_never_cached_as_a_res
 
 
 def test_two_batches_report_as_one():
-    from pipelines.batch import merge_batch_stats
+    from pipelines.study.batch import merge_batch_stats
     first = {"solved": 2, "cached": 0, "wall_s": 1.0, "outcomes": {"solved": 2}, "executor": "DaskExecutor",
              "startup_s": 0.5, "solved_keys": ["a", "r"], "job_keys": ["r", "a"]}
     second = {"solved": 1, "cached": 2, "wall_s": 2.0, "outcomes": {"failed": 1}, "executor": "DaskExecutor",

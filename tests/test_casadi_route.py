@@ -13,9 +13,9 @@ import pytest
 
 from model.ocp import build_model, build_problem, set_trial
 from model.results import solve
-from pipelines.process import process_all
-from pipelines.simulate import load_inputs
-from pipelines.virtual_lab.__main__ import record_cohort
+from pipelines.processing.process import process_all
+from pipelines.study.simulate import load_inputs
+from pipelines.virtual_lab.record import record_cohort
 
 ACTIVATIONS = ["pf1_activation", "pf2_activation", "df_activation"]
 

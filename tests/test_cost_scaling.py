@@ -69,8 +69,8 @@ def test_two_settings_give_two_model_structures():
 
 
 def test_a_simulation_with_the_derived_constants_has_equal_scaled_terms_at_the_reference(virtual_lab):
-    from pipelines.simulate import simulate
-    from pipelines.study import reference_trial
+    from pipelines.study.simulate import simulate
+    from pipelines.study.run import reference_trial
     processed = virtual_lab[0] / "processed"
     trial, _ = reference_trial(processed)
     assert trial == "C01_60rpm_13Nm"
@@ -90,8 +90,8 @@ def test_a_min_activation_job_does_not_carry_the_eq24_constants(virtual_lab):
     whatever they are (so it can run before the rule's constants are known), a metabolic job one
     per value; the curves still count for both (they set the reported metabolic cost)."""
     from model.cost_scaling import settings_for_cost
-    from pipelines.batch import cache_key, code_version, study_jobs
-    from pipelines.study import reference_job
+    from pipelines.study.batch import cache_key, code_version, study_jobs
+    from pipelines.study.run import reference_job
     processed = virtual_lab[0] / "processed"
     other = replace(DEFAULT_SETTINGS, cost_constants=replace(DEFAULT_COST_CONSTANTS, s_meta=0.03, w_meta=0.95,
                                                              w_act=0.05))

@@ -1,4 +1,4 @@
-"""The batch on Dask (pipelines.executor.DaskExecutor): the same results as worker processes of our
+"""The batch on Dask (pipelines.runtime.executor.DaskExecutor): the same results as worker processes of our
 own, on a LocalCluster and on an existing cluster reached with --scheduler; dead workers retried
 or reported; errors with their tracebacks; and a cache that two runs can write at once."""
 import json
@@ -14,10 +14,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import pipelines.batch as batch
-from pipelines.batch import run_batch, study_jobs
-from pipelines.executor import DaskExecutor
-from pipelines.study import select
+import pipelines.study.batch as batch
+from pipelines.study.batch import run_batch, study_jobs
+from pipelines.runtime.executor import DaskExecutor
+from pipelines.study.run import select
 
 from dask_cluster import _free_port, cluster  # noqa: F401 - cluster is a fixture
 
@@ -34,10 +34,10 @@ def lab(virtual_lab):
 
 @pytest.fixture(scope="module")
 def study_settings(lab, tmp_path_factory):
-    """The study's constants (the scaling rule applied, as `pipelines.study` does), so that the
+    """The study's constants (the scaling rule applied, as `pipelines.study.run` does), so that the
     study run through --scheduler can be compared with the batches below."""
-    from pipelines.executor import make_executor
-    from pipelines.study import scaled_study_settings
+    from pipelines.runtime.executor import make_executor
+    from pipelines.study.run import scaled_study_settings
     with make_executor(1, "processes") as ex:
         settings, _ = scaled_study_settings(lab / "processed", tmp_path_factory.mktemp("cache_rule"),
                                             progress=False, executor=ex)
@@ -110,7 +110,7 @@ def _children(pid: int) -> set[int]:
 def test_the_same_batch_on_an_existing_cluster_through_scheduler(lab, by_processes, cluster, tmp_path,
                                                                  monkeypatch):
     from dask_tasks import run_job_noting_environment
-    from pipelines.study import main
+    from pipelines.study.run import main
     address, worker = cluster
     monkeypatch.setattr(batch, "run_job", run_job_noting_environment)
     cache = tmp_path / "cache"
@@ -222,8 +222,8 @@ def test_two_runs_writing_one_key_leave_a_whole_pair(lab, tmp_path):
 
 
 def test_an_unreachable_scheduler_is_a_clear_error(lab, tmp_path, monkeypatch, capsys):
-    import pipelines.executor as executor
-    from pipelines.study import main
+    import pipelines.runtime.executor as executor
+    from pipelines.study.run import main
     monkeypatch.setattr(executor, "CONNECT_TIMEOUT_S", 1)
     address = f"tcp://127.0.0.1:{_free_port()}"   # nothing listens there
     rc = main(["--processed", str(lab / "processed"), "--out", str(tmp_path / "paper"), "--cache",

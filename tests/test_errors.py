@@ -5,7 +5,7 @@ import pytest
 import model.results as results
 from model.ocp import build_problem
 from model.results import solve
-from pipelines.simulate import load_inputs
+from pipelines.study.simulate import load_inputs
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +44,7 @@ def test_an_exception_while_reading_the_solution_is_an_error(problem, monkeypatc
 
 
 def test_the_simulate_command_exits_non_zero_on_an_error(virtual_lab, tmp_path, monkeypatch, capsys):
-    from pipelines.simulate import main
+    from pipelines.study.simulate import main
 
     def read_solution(m, cp=None):
         raise KeyError("no such column")
@@ -60,8 +60,8 @@ def test_the_simulate_command_exits_non_zero_on_an_error(virtual_lab, tmp_path, 
 def test_the_report_lists_errors_with_their_traceback(tmp_path):
     import pandas as pd
 
-    from pipelines.report import write_report
-    from pipelines.statistics import ratio_table, simulations_table, table1
+    from pipelines.report.write import write_report
+    from pipelines.study.statistics import ratio_table, simulations_table, table1
     from test_statistics import _constructed_study
 
     rows = _constructed_study(tmp_path / "processed", 2.0)

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-import pipelines.study as study
+import pipelines.study.run as study
 from pipelines.figure_jobs import draw_study_figures
 from pipelines.side_jobs import in_two
 

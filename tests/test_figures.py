@@ -3,7 +3,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipelines.figures import main
+from pipelines.figures.paper import main
 
 
 def test_fig1_writes_png_pdf_and_tidy_csv(tmp_path):
@@ -39,10 +39,10 @@ def test_fig1_writes_png_pdf_and_tidy_csv(tmp_path):
 
 def test_save_figure_draws_a_tight_laid_out_figure_once_per_file(tmp_path, monkeypatch):
     """fig.tight_layout() leaves a layout engine that adjusts nothing; savefig would take it as
-    a reason to draw the whole figure once more before each file (pipelines.plotting drops it)."""
+    a reason to draw the whole figure once more before each file (pipelines.figures.style drops it)."""
     import matplotlib.figure
 
-    from pipelines.plotting import plt, save_figure
+    from pipelines.figures.style import plt, save_figure
     draws = []
     draw = matplotlib.figure.Figure.draw
     monkeypatch.setattr(matplotlib.figure.Figure, "draw", lambda self, r: draws.append(1) or draw(self, r))

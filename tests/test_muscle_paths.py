@@ -47,7 +47,7 @@ def test_fit_errors_measured_afresh_against_opensim():
     1e-3 rad, as OpenSim's path wrapping allows) errors below the millimetre the pipeline needs,
     and the errors the fit recorded in muscle_paths.json are of the same size (not optimistic)."""
     osim = pytest.importorskip("opensim", reason="the opensim extra is not installed here")
-    from pipelines.fit_muscle_paths import MUSCLES, REFERENCE_MODEL
+    from pipelines.refit.muscle_paths import MUSCLES, REFERENCE_MODEL
     model = osim.Model(str(REFERENCE_MODEL))
     state = model.initSystem()
     cs = model.getCoordinateSet()
@@ -84,7 +84,7 @@ def test_fit_errors_measured_afresh_against_opensim():
 
 def test_against_opensim_directly():
     osim = pytest.importorskip("opensim", reason="the opensim extra is not installed here")
-    from pipelines.fit_muscle_paths import MUSCLES, REFERENCE_MODEL
+    from pipelines.refit.muscle_paths import MUSCLES, REFERENCE_MODEL
     model = osim.Model(str(REFERENCE_MODEL))
     state = model.initSystem()
     cs = model.getCoordinateSet()

@@ -9,7 +9,7 @@ import pytest
 from model.ocp import build_problem, consistent_velocities
 from model.results import solve
 from model.skeleton import generalised_forces, thigh_inputs
-from pipelines.simulate import load_inputs, main as simulate_main
+from pipelines.study.simulate import load_inputs, main as simulate_main
 
 
 @pytest.fixture(scope="module")

@@ -6,13 +6,13 @@ osim = pytest.importorskip("opensim", reason="the opensim extra is not installed
                            "comparison with OpenSim's inverse dynamics cannot run")
 
 from model.leg import forward_kinematics  # noqa: E402
-from pipelines.markersets import load_marker_set  # noqa: E402
-from pipelines.opensim_leg import opensim_inverse_dynamics, opensim_spindle  # noqa: E402
+from pipelines.recordings.markersets import load_marker_set  # noqa: E402
+from opensim_leg import opensim_inverse_dynamics, opensim_spindle  # noqa: E402
 from pipelines.processing.calibration import calibrate  # noqa: E402
 from pipelines.processing.trial import FORCE_CHANNELS, clean_markers, process_recording  # noqa: E402
 from pipelines.recordings import read_recording, validate  # noqa: E402
 from pipelines.recordings.subject import read_subject  # noqa: E402
-from pipelines.virtual_lab.__main__ import record_cohort  # noqa: E402
+from pipelines.virtual_lab.record import record_cohort  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -20,7 +20,7 @@ from pipelines.processing.trial import TrialError  # noqa: E402
 from pipelines.recordings import RecordingError  # noqa: E402
 from pipelines.recordings.opensim_files import read_storage, write_storage  # noqa: E402
 from pipelines.recordings.subject import read_subject  # noqa: E402
-from pipelines.reference_data import real_cyclist_dir  # noqa: E402
+from pipelines.recordings.reference_data import real_cyclist_dir  # noqa: E402
 
 REAL = real_cyclist_dir()
 ROOT = Path(__file__).resolve().parents[1]
@@ -173,7 +173,7 @@ def test_reproduce_with_only_the_real_cyclist(tmp_path):
 
 @pytest.fixture(scope="module")
 def processed(tmp_path_factory):
-    from pipelines.process_opensim import process_cyclist_folder
+    from pipelines.processing.opensim_cyclist import process_cyclist_folder
     root = tmp_path_factory.mktemp("processed")
     d = _folder(root / "raw")
     report = process_cyclist_folder(d, root / "processed")
@@ -197,7 +197,7 @@ def test_reserve_acts_where_the_muscles_cannot(processed):
 
     from model.ocp import build_problem
     from model.results import solve
-    from pipelines.simulate import add_ankle_support, load_inputs
+    from pipelines.study.simulate import add_ankle_support, load_inputs
     trial, model = load_inputs(processed, "W01_s01c0101")
     for seed in (0, 101, 202):
         m = build_problem(trial, model, "mixed-mixed", "act", seed=seed, ankle_support="reserve")
@@ -225,7 +225,7 @@ def test_strength_setting_and_study_trials_without_support(processed):
 
     from model.defaults import GASMED, TRICEPS_SURAE_F0
     from model.ocp import build_problem
-    from pipelines.simulate import load_inputs
+    from pipelines.study.simulate import load_inputs
     trial, model = load_inputs(processed, "W01_s01c0101")
     m = build_problem(trial, model, "slow-fast", "act", ankle_support="strength")
     assert sum(u.mtu.F0 for u in m.units if u.name.startswith("pf")) == pytest.approx(TRICEPS_SURAE_F0)
@@ -249,7 +249,7 @@ def test_label_that_disagrees_gives_a_warning(tmp_path):
 
 
 def test_table1_only_from_the_study_conditions():
-    from pipelines.statistics import ratio_table
+    from pipelines.study.statistics import ratio_table
     base = {"task": "pedalling", "fibres": "slow-fast", "status": "optimal", "cost": "act",
             "mean_act_pf1": 0.2, "mean_act_pf2": 0.1, "pf1_type": "slow", "pf2_type": "fast",
             "cadence_rpm": 60, "torque_nm": 13}

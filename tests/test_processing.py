@@ -7,10 +7,10 @@ import pandas as pd
 import pytest
 
 from model.leg import COORDINATES
-from pipelines.process import process_all
-from pipelines.processed import load_processed
+from pipelines.processing.process import process_all
+from pipelines.processing.processed import load_processed
 from pipelines.recordings import read_recording, write_recording
-from pipelines.virtual_lab.__main__ import record_cohort
+from pipelines.virtual_lab.record import record_cohort
 
 
 @pytest.fixture(scope="module")

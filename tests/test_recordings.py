@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from pipelines.markersets import load_marker_set
+from pipelines.recordings.markersets import load_marker_set
 from pipelines.recordings import Recording, RecordingError, read_recording, validate, write_recording
 from pipelines.recordings.opensim_files import write_mot, write_trc
 from pipelines.recordings.subject import read_subject
@@ -41,7 +41,7 @@ def test_round_trip_keeps_markers_forces_rates_and_gaps(tmp_path, ext):
 
 
 def test_trc_mot_round_trip_of_a_virtual_lab_trial(tmp_path):
-    from pipelines.virtual_lab.__main__ import record_cohort
+    from pipelines.virtual_lab.record import record_cohort
     record_cohort(tmp_path / "raw", tmp_path / "truth", seed=5, verbose=False)
     c3d = read_recording(tmp_path / "raw" / "C01" / "C01_100rpm_13Nm.c3d")
     write_recording(c3d, tmp_path / "t.trc")

@@ -7,9 +7,9 @@ import sys
 import pandas as pd
 from conftest import REPO
 
-from pipelines.process import process_all
-from pipelines.report import computation_lines
-from pipelines.virtual_lab.__main__ import record_cohort
+from pipelines.processing.process import process_all
+from pipelines.report.write import computation_lines
+from pipelines.virtual_lab.record import record_cohort
 
 
 def test_computation_lines_sum_the_results_own_timings():

@@ -11,8 +11,8 @@ import pytest
 
 from dask_cluster import cluster  # noqa: F401 - a fixture
 
-from pipelines.findings import CLAIMS, point_findings, recruitment_order, sweep_fractions
-from pipelines.robustness import CSV_COLUMNS
+from pipelines.study.findings import CLAIMS, point_findings, recruitment_order, sweep_fractions
+from pipelines.study.robustness import CSV_COLUMNS
 
 CONDITIONS = [("60rpm_44Nm", 60, 44), ("60rpm_13Nm", 60, 13), ("80rpm_14Nm", 80, 14),
               ("100rpm_13Nm", 100, 13), ("120rpm_13Nm", 120, 13), ("140rpm_13Nm", 140, 13)]
@@ -75,8 +75,8 @@ def run_quick(request):
     processes of our own, a 2-worker Dask LocalCluster, and `python -m pipelines.robustness
     --scheduler` against a scheduler and a worker this test starts (tests/dask_cluster.py)."""
     def run(processed, out, cache, inputs):
-        from pipelines.executor import make_executor
-        from pipelines.robustness import main, run_robustness
+        from pipelines.runtime.executor import make_executor
+        from pipelines.study.robustness import main, run_robustness
         if request.param == "scheduler":
             address, _ = request.getfixturevalue("cluster")
             rc = main(["--processed", str(processed), "--out", str(out), "--cache", str(cache), "--inputs",
@@ -95,7 +95,7 @@ def sweep_cache(tmp_path_factory):
 
 
 def test_a_reduced_sweep_through_the_executor(virtual_lab, run_quick, tmp_path):
-    from pipelines.findings import findings_section
+    from pipelines.study.findings import findings_section
     processed = virtual_lab[0] / "processed"
     # a cache of its own for each executor: every one solves
     runs = run_quick(processed, tmp_path / "paper", tmp_path / "cache", tmp_path / "inputs")
@@ -121,10 +121,10 @@ def test_a_reduced_sweep_through_the_executor(virtual_lab, run_quick, tmp_path):
 
 
 def test_an_input_factor_runs_on_the_prepared_trials(virtual_lab, sweep_cache, tmp_path, monkeypatch):
-    """The input factors come from pipelines.robustness_inputs (another part of issue 13): a
+    """The input factors come from pipelines.study.robustness_inputs (another part of issue 13): a
     stand-in that copies the trials unchanged checks the wiring (the default value uses the
     study's own trials, the other value the prepared folder; both costs are solved at each)."""
-    from pipelines.robustness import run_robustness
+    from pipelines.study.robustness import run_robustness
     processed = virtual_lab[0] / "processed"
     made = []
 
@@ -137,9 +137,9 @@ def test_an_input_factor_runs_on_the_prepared_trials(virtual_lab, sweep_cache, t
 
     fake = types.SimpleNamespace(INPUT_FACTORS={"knee_range_deg": (81.0, 90.0)},
                                  INPUT_DEFAULTS={"knee_range_deg": 81.0}, prepare_inputs=prepare_inputs)
-    monkeypatch.setitem(sys.modules, "pipelines.robustness_inputs", fake)
+    monkeypatch.setitem(sys.modules, "pipelines.study.robustness_inputs", fake)
     import pipelines
-    import pipelines.robustness as rb
+    import pipelines.study.robustness as rb
     monkeypatch.setattr(pipelines, "robustness_inputs", fake, raising=False)
     monkeypatch.setattr(rb, "inputs_module_present", lambda: True)
     res = run_robustness(processed, tmp_path / "paper", sweep_cache, tmp_path / "inputs", ["knee_range_deg"],

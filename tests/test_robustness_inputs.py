@@ -1,4 +1,4 @@
-"""The input variants of the robustness sweeps (pipelines/robustness_inputs.py): the lab's ankle
+"""The input variants of the robustness sweeps (pipelines/study/robustness_inputs.py): the lab's ankle
 and knee overrides reach the processed trials, the mesh override gives finer grids, variants are
 reused when their stamp matches and redone when it is missing, and the default recording is the
 same bytes with the new code path. One cyclist (C01) throughout, to stay fast."""
@@ -12,9 +12,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import pipelines.process as process_module
-import pipelines.virtual_lab.__main__ as lab_main
-from pipelines.robustness_inputs import (ACHIEVED, INPUT_FACTORS, STAMP, achieved, prepare_inputs,
+import pipelines.processing.process as process_module
+import pipelines.virtual_lab.record as lab_main
+from pipelines.study.robustness_inputs import (ACHIEVED, INPUT_FACTORS, STAMP, achieved, prepare_inputs,
                                          variant_name)
 from pipelines.virtual_lab.cohort import LabOverrides
 

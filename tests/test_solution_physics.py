@@ -35,7 +35,7 @@ from model.muscle_tendon_unit import fibre_length, fibre_velocity, normalised_sh
 from model.ocp import build_problem
 from model.results import solve
 from model.skeleton import generalised_forces, thigh_inputs
-from pipelines.simulate import load_inputs
+from pipelines.study.simulate import load_inputs
 
 #: unit -> (OpenSim path, fibre type, share of that muscle's F0), per fibre combination (study 2.4)
 EXPECTED_UNITS = {

@@ -70,7 +70,7 @@ def test_missing_asl_package_names_the_debian_package():
 def test_missing_cyipopt_is_reported_by_the_setup_check():
     # run the setup check in a fresh interpreter where `import cyipopt` fails
     code = ("import sys; sys.modules['cyipopt'] = None; "
-            "from pipelines.check_setup import main; sys.exit(main())")
+            "from pipelines.runtime.check_setup import main; sys.exit(main())")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env={**os.environ})
     assert proc.returncode == 1
@@ -78,7 +78,7 @@ def test_missing_cyipopt_is_reported_by_the_setup_check():
 
 
 def test_setup_check_passes_here():
-    proc = subprocess.run([sys.executable, "-m", "pipelines.check_setup"],
+    proc = subprocess.run([sys.executable, "-m", "pipelines.runtime.check_setup"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert "solver chain OK" in proc.stdout

@@ -1,4 +1,4 @@
-"""Per-stage up-to-date checks (pipelines/stage_cache.py): a stage is reused only when its input
+"""Per-stage up-to-date checks (pipelines/runtime/stage_cache.py): a stage is reused only when its input
 files' bytes, its code (the modules it imports, directly or not) and its options are those of
 the run that stamped it, and its outputs are as that run wrote them; a stage that crashed is not
 up to date; a reused processing stage reports the trials that failed when it ran."""
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.stage_cache import PROJECT_ROOT, Stage, code_files
+from pipelines.runtime.stage_cache import PROJECT_ROOT, Stage, code_files
 
 
 @pytest.fixture
@@ -116,10 +116,10 @@ def test_the_stages_code_includes_what_a_user_edits():
     from pipelines.reproduce import FIGURES_CODE, PROCESSING_CODE, RESULTS_CODE, VIRTUAL_LAB_CODE
     rel = lambda mods: {p.relative_to(PROJECT_ROOT).as_posix() for p in code_files(mods)}  # noqa: E731
     assert {"pipelines/processing/settings.py", "pipelines/processing/calibration.py",
-            "pipelines/markersets/virtual_lab.toml", "pipelines/process_opensim.py"} <= rel(PROCESSING_CODE)
-    assert "pipelines/figures.py" in rel(FIGURES_CODE)
-    assert {"pipelines/results_figures.py", "pipelines/statistics.py", "pipelines/real_cyclist.py"} <= rel(RESULTS_CODE)
-    assert {"pipelines/virtual_lab/session.py", "pipelines/virtual_lab/figure.py",
+            "pipelines/recordings/markersets/virtual_lab.toml", "pipelines/processing/opensim_cyclist.py"} <= rel(PROCESSING_CODE)
+    assert "pipelines/figures/paper.py" in rel(FIGURES_CODE)
+    assert {"pipelines/figures/results.py", "pipelines/study/statistics.py", "pipelines/figures/real_cyclist.py"} <= rel(RESULTS_CODE)
+    assert {"pipelines/virtual_lab/session.py", "pipelines/figures/virtual_lab.py",
             "pipelines/virtual_lab/data/measured_kinematics.json"} <= rel(VIRTUAL_LAB_CODE)
 
 
@@ -176,7 +176,7 @@ def test_processing_options_are_part_of_its_stamp(tmp_path):
 
 @pytest.fixture
 def setup_stamp(tmp_path, monkeypatch):
-    import pipelines.check_setup as cs
+    import pipelines.runtime.check_setup as cs
     monkeypatch.setattr(cs, "SETUP_STAMP", tmp_path / "setup_check.json")
     return cs
 
@@ -205,7 +205,7 @@ def test_a_piece_missing_after_a_passed_check_is_named(setup_stamp, tmp_path, mo
 
 def test_a_package_changed_changes_the_fingerprint(tmp_path, monkeypatch):
     """A file of a package's folder removed (a broken reinstall) is seen without importing it."""
-    from pipelines.check_setup import _package
+    from pipelines.runtime.check_setup import _package
     pkg = tmp_path / "fakepkg"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")

@@ -6,7 +6,7 @@ import sys
 
 from conftest import REPO
 
-from pipelines.reference_data import REPOSITORY_DATA, kautz_dir, real_cyclist_dir, reference_model
+from pipelines.recordings.reference_data import REPOSITORY_DATA, kautz_dir, real_cyclist_dir, reference_model
 
 
 def test_no_source_file_names_a_folder_beside_the_repository():

@@ -3,7 +3,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipelines.statistics import anova_and_posthoc, table1
+from pipelines.study.statistics import anova_and_posthoc, table1
 
 
 def _data(cost_effect: float, seed: int = 0):
@@ -120,8 +120,8 @@ def _constructed_study(root, slow_over_fast: float):
 
 @pytest.mark.parametrize("slow_over_fast", [2.0, 0.5])
 def test_table1_from_constructed_results_with_a_known_ratio(tmp_path, slow_over_fast):
-    # the code the study runs (pipelines.study.run_study): simulations_table -> ratio_table -> table1
-    from pipelines.statistics import ratio_table, simulations_table
+    # the code the study runs (pipelines.study.run.run_study): simulations_table -> ratio_table -> table1
+    from pipelines.study.statistics import ratio_table, simulations_table
     rows = _constructed_study(tmp_path, slow_over_fast)
     sims = simulations_table(rows, tmp_path)
     ratios = ratio_table(sims)
@@ -136,7 +136,7 @@ def test_table1_from_constructed_results_with_a_known_ratio(tmp_path, slow_over_
 
 
 def test_ratio_table_refuses_slow_fast_rows_without_one_slow_and_one_fast(tmp_path):
-    from pipelines.statistics import ratio_table, simulations_table
+    from pipelines.study.statistics import ratio_table, simulations_table
     rows = _constructed_study(tmp_path, 2.0)
     rows[0]["pf2_type"] = "slow"
     with pytest.raises(ValueError, match="not one slow and one fast"):

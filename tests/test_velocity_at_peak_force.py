@@ -7,7 +7,7 @@ import pytest
 
 from model.defaults import GASMED
 from model.muscle_tendon_unit import fibre_velocity
-from pipelines.velocity_at_peak_force import report_lines, velocity_table
+from pipelines.study.velocity_at_peak_force import report_lines, velocity_table
 
 
 def _write_trial(folder, subject, trial, peak_node, n=50):

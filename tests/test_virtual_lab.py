@@ -5,13 +5,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipelines.conditions import CONDITIONS
-from pipelines.crank import fit_crank_circle, whole_cycles
-from pipelines.markersets import load_marker_set
+from pipelines.recordings.conditions import CONDITIONS
+from pipelines.recordings.crank import fit_crank_circle, whole_cycles
+from pipelines.recordings.markersets import load_marker_set
 from pipelines.recordings import read_recording, validate
 from pipelines.recordings.subject import read_subject
 from pipelines.virtual_lab import settings as S
-from pipelines.virtual_lab.__main__ import record_cohort
+from pipelines.virtual_lab.record import record_cohort
 
 FORCES = ["R_PEDAL_NORMAL", "R_PEDAL_RADIAL"]
 
@@ -125,7 +125,7 @@ def test_same_seed_same_bytes_other_seed_other_noise(lab, tmp_path):
 
 
 def test_virtual_lab_figure(lab, tmp_path):
-    from pipelines.virtual_lab.figure import virtual_lab_figure
+    from pipelines.figures.virtual_lab import virtual_lab_figure
     root, _ = lab
     virtual_lab_figure(root / "raw", root / "truth", tmp_path)
     d = pd.read_csv(tmp_path / "virtual_lab.csv")
@@ -139,8 +139,8 @@ def test_virtual_lab_figure(lab, tmp_path):
 # --- movement from measurement (issue 10) -----------------------------------------------------
 
 def test_committed_shapes_are_the_fit_of_the_real_recording():
-    from pipelines.fit_lab_kinematics import fit
-    from pipelines.reference_data import real_cyclist_dir
+    from pipelines.refit.lab_kinematics import fit
+    from pipelines.recordings.reference_data import real_cyclist_dir
     from pipelines.virtual_lab.measured import DATA_FILE, load_measured
     refit = fit(real_cyclist_dir())
     committed = load_measured(DATA_FILE)
@@ -217,7 +217,7 @@ def test_the_saddle_fit_minimises_the_knee_misfit():
 
 
 def test_lab_vs_real_figure(lab, tmp_path):
-    from pipelines.virtual_lab.figure import lab_vs_real_figure
+    from pipelines.figures.virtual_lab import lab_vs_real_figure
     root, _ = lab
     lab_vs_real_figure(root / "truth", tmp_path)
     d = pd.read_csv(tmp_path / "virtual_lab_vs_real.csv")
@@ -247,7 +247,7 @@ def test_the_ankles_range_decides_whether_gasmed_shortens_in_the_downstroke():
 
 def test_recordings_of_another_lab_version_or_seed_are_stale(tmp_path, monkeypatch):
     import json
-    import pipelines.virtual_lab.__main__ as lab_main
+    import pipelines.virtual_lab.record as lab_main
     raw = tmp_path / "raw"
     raw.mkdir()
     assert lab_main.stale_lab_recordings(raw, 0) is None            # a lab's own recordings: kept

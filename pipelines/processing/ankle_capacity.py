@@ -13,7 +13,7 @@ import numpy as np
 
 from model.defaults import FIBRE_COMBINATIONS
 from model.force import tendon_force
-from pipelines.processed import ProcessedTrial
+from pipelines.processing.processed import ProcessedTrial
 
 
 def ankle_capacity(trial: ProcessedTrial, fibres: str, plantarflexor_F0: float | None = None

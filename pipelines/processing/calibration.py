@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from model.leg import Leg, Segment
-from pipelines.markersets import MarkerSet
+from pipelines.recordings.markersets import MarkerSet
 from pipelines.processing import settings as P
 from pipelines.processing.reference_model import ReferenceLeg, load_reference_leg
 from pipelines.processing.rigid import fit_poses, score_centre
@@ -178,5 +178,5 @@ def calibrate(subject: Subject, static: Recording, trials: list[Recording], ms: 
 
 
 def save_model(model: SubjectModel, path: Path) -> None:
-    from pipelines.atomic import write_text_atomic
+    from pipelines.runtime.atomic import write_text_atomic
     write_text_atomic(path, model.to_json())

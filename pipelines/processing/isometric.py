@@ -38,7 +38,7 @@ def isometric_trial(model: SubjectModel, hip_position: np.ndarray, nodes: int = 
     force = np.zeros((t.size, 3))
     force[:, 1] = isometric_peak_force(model) * np.sin(np.pi * t / P.ISOMETRIC_DURATION_S) ** 2
     Q = inverse_dynamics(q, zero, zero, model.leg, force)
-    from pipelines.crank import CrankCircle
+    from pipelines.recordings.crank import CrankCircle
     no_crank = CrankCircle(centre=np.full(3, np.nan), radius=0.0, up=np.array([0, 1.0, 0]),
                            forward=np.array([1.0, 0, 0]), rms_residual=0.0)
     return TrialKinematics(time=t, q=q, qd=zero, qdd=zero, crank_angle=np.zeros_like(t),

@@ -43,7 +43,7 @@ from scipy.interpolate import CubicSpline
 
 from model.defaults import GASMED, TIBANT
 from model.leg import Leg, forward_kinematics, rot
-from pipelines.crank import CrankCircle, crank_torque, cycle_cadence_and_torque, fit_crank_circle
+from pipelines.recordings.crank import CrankCircle, crank_torque, cycle_cadence_and_torque, fit_crank_circle
 from pipelines.processing import settings as P
 from pipelines.processing.calibration import SubjectModel
 from pipelines.processing.filtering import lowpass

@@ -220,7 +220,7 @@ def measure_crank(spindle: np.ndarray, t: np.ndarray, up: np.ndarray,
                   f_normal: np.ndarray | None = None, t_force: np.ndarray | None = None) -> CrankMeasurement:
     """Measure the crank from spindle positions (n, 3) at times t, with the lab's vertical `up`
     (found from the static trial), and optionally the normal pedal force at times t_force."""
-    from pipelines.crank import fit_crank_circle
+    from pipelines.recordings.crank import fit_crank_circle
     ok = np.isfinite(spindle).all(axis=1)
     p, tt = spindle[ok], t[ok]
     span = float(np.max(np.ptp(p, axis=0))) if len(p) else 0.0

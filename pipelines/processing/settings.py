@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-from pipelines.reference_data import reference_model
+from pipelines.recordings.reference_data import reference_model
 
 # --- Filtering (zero lag: the filter runs forwards and backwards) -----------------------------
 #: markers and pedal forces share one cut-off, so inverse dynamics combines kinematics and

@@ -1,5 +1,5 @@
 """The report's lines on what processing refused, overrode and removed, read from
-<processed>/processing_report.json (apart from pipelines.process, so that the report need not
+<processed>/processing_report.json (apart from pipelines.processing.process, so that the report need not
 import the whole processing chain)."""
 from __future__ import annotations
 

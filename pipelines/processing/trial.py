@@ -14,8 +14,8 @@ from scipy.interpolate import CubicSpline
 
 from model.leg import COORDINATES, forward_kinematics
 from model.muscle_paths import load_paths
-from pipelines.crank import CrankCircle, fit_crank_circle
-from pipelines.markersets import MarkerSet
+from pipelines.recordings.crank import CrankCircle, fit_crank_circle
+from pipelines.recordings.markersets import MarkerSet
 from pipelines.processing import settings as P
 from pipelines.processing.calibration import SubjectModel
 from pipelines.processing.filtering import fill_gaps, lowpass

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pipelines.atomic import write_atomic
+from pipelines.runtime.atomic import write_atomic
 from pipelines.recordings.c3d import read_c3d, write_c3d
 from pipelines.recordings.opensim_files import read_mot, read_trc, write_mot, write_trc
 from pipelines.recordings.recording import Recording, RecordingError

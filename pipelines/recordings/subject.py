@@ -24,8 +24,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipelines.atomic import write_text_atomic
-from pipelines.conditions import Condition, condition_for
+from pipelines.runtime.atomic import write_text_atomic
+from pipelines.recordings.conditions import Condition, condition_for
 
 TRIAL_TYPES = ("static", "pedalling")
 TRIAL_FORMATS = ("markers", "opensim")   # C3D/TRC markers + forces, or OpenSim IK + loads + model

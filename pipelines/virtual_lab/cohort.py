@@ -33,7 +33,7 @@ class Cyclist:
 @dataclass(frozen=True)
 class LabOverrides:
     """Deliberate departures from the lab's movement settings, for the robustness sweeps
-    (pipelines/robustness_inputs.py). None keeps the setting; the default changes nothing.
+    (pipelines/study/robustness_inputs.py). None keeps the setting; the default changes nothing.
 
     ankle_range: rad, every cyclist's ankle dorsiflexion range over the cycle, about the same
         mid-range (settings.ANKLE_MID), instead of the per-cyclist draw from settings.ANKLE_RANGE

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from model.leg import Poses, points_in_ground
-from pipelines.markersets import MarkerSet
+from pipelines.recordings.markersets import MarkerSet
 from pipelines.virtual_lab import settings as S
 from pipelines.virtual_lab.cohort import Cyclist
 

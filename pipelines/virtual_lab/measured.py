@@ -3,13 +3,13 @@
 The virtual lab's ankle pattern, and the checks of its knee and hip, come from a real seated
 recording (Wilkinson, subject 01, trial c0101: `reference_data/wilkinson-seated-sprint/`): OpenSim
 inverse kinematics and the pedal loads, 200 Hz. This module reads that recording, finds its crank
-angle (a circle fitted to the right pedal's point of application, `pipelines.crank`), keeps its
+angle (a circle fitted to the right pedal's point of application, `pipelines.recordings.crank`), keeps its
 steady cycles, and fits each joint angle with a short Fourier series in crank angle:
 
     q(theta) = a0 + sum_k (a_k cos k theta + b_k sin k theta),   k = 1..K,
 
 theta in rad (0 at top dead centre, increasing with pedalling), q in rad. The fitted coefficients
-are committed (`data/measured_kinematics.json`, written by `python -m pipelines.fit_lab_kinematics`)
+are committed (`data/measured_kinematics.json`, written by `python -m pipelines.refit.lab_kinematics`)
 so that the lab needs neither the recording nor a fit to run; tests refit and compare.
 """
 from __future__ import annotations
@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pipelines.crank import fit_crank_circle, whole_cycles
-from pipelines.reference_data import real_cyclist_dir
+from pipelines.recordings.crank import fit_crank_circle, whole_cycles
+from pipelines.recordings.reference_data import real_cyclist_dir
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -156,7 +156,7 @@ def cycle_mean(theta: np.ndarray, q: np.ndarray, grid: np.ndarray) -> np.ndarray
 def load_measured(path: Path = DATA_FILE) -> dict[str, FourierSeries]:
     """The committed Fourier series of the real recording, by project coordinate."""
     if not Path(path).is_file():
-        raise FileNotFoundError(f"{path}: not found; run python -m pipelines.fit_lab_kinematics")
+        raise FileNotFoundError(f"{path}: not found; run python -m pipelines.refit.lab_kinematics")
     data = json.loads(Path(path).read_text())
     return {name: FourierSeries(tuple(d["coefficients_rad"])) for name, d in data["series"].items()}
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from pipelines.reference_data import kautz_dir
+from pipelines.recordings.reference_data import kautz_dir
 
 
 #: the measured profiles: reference_data/kautz1991 in the repository (see its README for licence

@@ -16,10 +16,10 @@ import numpy as np
 import pandas as pd
 
 from model.leg import COORDINATES, Poses, forward_kinematics
-from pipelines.atomic import write_atomic, write_text_atomic
-from pipelines.conditions import CONDITIONS, Condition
+from pipelines.runtime.atomic import write_atomic, write_text_atomic
+from pipelines.recordings.conditions import CONDITIONS, Condition
 from pipelines.fast_csv import write_csv
-from pipelines.markersets import MarkerSet
+from pipelines.recordings.markersets import MarkerSet
 from pipelines.recordings import Recording, write_recording
 from pipelines.recordings.subject import Subject, Trial, write_subject
 from pipelines.virtual_lab import settings as S

@@ -6,7 +6,7 @@
 
 An executor runs `fn(*args)` for each task and yields an `Outcome` per task: its value if `fn`
 returned, its error if `fn` raised, or how its worker died. It owns everything about execution
-and nothing about what the jobs mean: the batch (pipelines/batch.py) decides what an outcome is
+and nothing about what the jobs mean: the batch (pipelines/study/batch.py) decides what an outcome is
 (solved, failed, an error) and what is cached. `DaskExecutor` implements the same `run` on
 dask.distributed; `make_executor` picks one (a LocalCluster by default, an existing cluster by
 its address, or "processes").
@@ -243,7 +243,7 @@ class DaskExecutor:
 
     `scheduler=None` starts a LocalCluster when `run` first has tasks: `workers` processes
     (default: the machine's cores, and never more than the tasks) of one thread each (Pyomo models
-    and pipelines.simulate's per-process models are not thread-safe), without the dashboard, on
+    and pipelines.study.simulate's per-process models are not thread-safe), without the dashboard, on
     127.0.0.1, closed on exit. The workers are spawned: fresh interpreters with the parent's
     environment at that moment (so a caller that cleans LD_LIBRARY_PATH first, as run_batch does,
     gives them the clean one), its working directory and sys.path (so `model` and `pipelines`
@@ -309,7 +309,7 @@ class DaskExecutor:
                                              scheduler_kwargs={"dashboard": False},
                                              silence_logs=DASK_LOG_LEVEL)
                 self._client = Client(self._cluster, set_as_default=False)
-            from pipelines.dask_worker import DetachFromTerminal
+            from pipelines.runtime.dask_worker import DetachFromTerminal
             self._client.register_plugin(DetachFromTerminal())
         self.startup_s = time.perf_counter() - t0
 

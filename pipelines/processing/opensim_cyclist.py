@@ -35,7 +35,7 @@ def trial_meta(subject: Subject, trial, route, index: int, bounds, measured: dic
 def process_opensim_subject(subject: Subject, out: Path, report, nodes: int = P.NODES) -> None:
     """Every trial of an OpenSim-route cyclist, written into `out` (the cyclist's folder). The leg model comes from the first trial's scaled
     model (`<id>_model.json`); a trial with another model file is refused (one cyclist, one model)."""
-    from pipelines.process import _write_trial, add_ankle_checks
+    from pipelines.processing.process import _write_trial, add_ankle_checks
     from pipelines.processing.opensim_route import (choose_steady_cycle, id_agreement,
                                                     label_warnings, measured_condition,
                                                     opensim_id_tool, process_opensim_trial)
@@ -76,8 +76,8 @@ def process_opensim_subject(subject: Subject, out: Path, report, nodes: int = P.
 
 def process_cyclist_folder(folder: Path, out: Path):
     """Process one cyclist's folder (the real cyclist beside the virtual cohort); the Report."""
-    from pipelines.markersets import load_marker_set
-    from pipelines.process import Report, process_subject
+    from pipelines.recordings.markersets import load_marker_set
+    from pipelines.processing.process import Report, process_subject
     report = Report()
     process_subject(Path(folder), out, load_marker_set(), report, folder_named_by_id=False)
     for w in report.warnings:

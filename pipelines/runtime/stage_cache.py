@@ -10,7 +10,7 @@ removed since is caught by its digest. A stage that is reused writes nothing: it
 their bytes (processed trials feed the simulation cache keys).
 
     stage = Stage("processing", stamp=processed / ".stamp-processing.json",
-                  inputs=[raw, truth], code=["pipelines.process"], options={"allow": [...]})
+                  inputs=[raw, truth], code=["pipelines.processing.process"], options={"allow": [...]})
     record = stage.up_to_date()            # the dict given to done(), or None
     if record is None:
         stage.begin()
@@ -28,9 +28,10 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from pipelines.atomic import write_text_atomic
+from pipelines import REPOSITORY
+from pipelines.runtime.atomic import write_text_atomic
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
+PROJECT_ROOT = REPOSITORY
 #: the project's own top-level packages: their modules are code a stage depends on
 PROJECT_PACKAGES = ("model", "pipelines")
 #: files beside a module (or in its data/ folder) that the module may read: part of its code

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipelines.crank import fit_crank_circle
-from pipelines.markersets import MarkerSet, load_marker_set
-from pipelines.plotting import plt, save_figure
+from pipelines.recordings.crank import fit_crank_circle
+from pipelines.recordings.markersets import MarkerSet, load_marker_set
+from pipelines.figures.style import plt, save_figure
 from pipelines.recordings import read_recording, validate
 from pipelines.recordings.subject import read_subject
 

@@ -1,6 +1,6 @@
 """Fit the plantarflexor and dorsiflexor paths of the reference model with polynomials.
 
-`python -m pipelines.fit_muscle_paths [--model ...osim] [--out model/data/muscle_paths.json]`
+`python -m pipelines.refit.muscle_paths [--model ...osim] [--out model/data/muscle_paths.json]`
 needs OpenSim (`pip install -e .[opensim]`). It samples each muscle's length with OpenSim over
 a grid of knee and ankle angles, and its moment arms as -d length / d angle by central differences
 of OpenSim's lengths; fits a polynomial to lengths and moment arms together; takes the lowest total
@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from model.muscle_paths import DATA_FILE, fit_design
-from pipelines.atomic import write_text_atomic
-from pipelines.reference_data import reference_model
+from pipelines.runtime.atomic import write_text_atomic
+from pipelines.recordings.reference_data import reference_model
 
 REFERENCE_MODEL = reference_model()
 #: muscle -> (OpenSim coordinates it crosses, our coordinate names)
@@ -107,7 +107,7 @@ def errors(path, X, L, R, names):
 
 def main(argv=None) -> int:
     from model.muscle_paths import MusclePath
-    ap = argparse.ArgumentParser(prog="python -m pipelines.fit_muscle_paths", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m pipelines.refit.muscle_paths", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", type=Path, default=REFERENCE_MODEL)
     ap.add_argument("--out", type=Path, default=DATA_FILE)

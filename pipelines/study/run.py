@@ -15,10 +15,10 @@ from pathlib import Path
 import pandas as pd
 
 from model.defaults import DEFAULT_SETTINGS, REFERENCE_SIMULATION, ModelSettings
-from pipelines.atomic import write_atomic, write_text_atomic
-from pipelines.batch import Job, merge_batch_stats, run_batch, structures_of, study_jobs
-from pipelines.executor import SchedulerUnreachable, add_scheduler_option, executor_note, make_executor
-from pipelines.statistics import simulations_table
+from pipelines.runtime.atomic import write_atomic, write_text_atomic
+from pipelines.study.batch import Job, merge_batch_stats, run_batch, structures_of, study_jobs
+from pipelines.runtime.executor import SchedulerUnreachable, add_scheduler_option, executor_note, make_executor
+from pipelines.study.statistics import simulations_table
 
 
 def _fields(j: Job) -> dict[str, str]:
@@ -109,7 +109,7 @@ def scaled_study_settings(processed: Path, cache: Path, settings: ModelSettings 
     (model/cost_scaling.py). `beside`: jobs that do not depend on the rule, run with the
     reference (their results are cached; the report of that run is the returned dict's
     "batch"). `prepare`: jobs whose model structures, other than the reference's, the workers
-    make meanwhile, if anything is solved (pipelines.batch.Prepare)."""
+    make meanwhile, if anything is solved (pipelines.study.batch.Prepare)."""
     trial, note = reference_trial(processed)
     job = reference_job(trial, settings, seed)
     rows, stats = run_batch(processed, cache, [job, *beside], workers, progress, executor=executor,
@@ -128,7 +128,7 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
     (solved or from the cache) and paper/results/simulations.csv, rewritten only when its
     content changed. Returns (simulations table, result rows, batch stats of both parts, the
     scaling rule as applied: its report entries and "settings"). `scheduler`: as
-    pipelines.executor.make_executor (None: a Dask LocalCluster)."""
+    pipelines.runtime.executor.make_executor (None: a Dask LocalCluster)."""
     # one executor for both parts: a LocalCluster starts once (only if either has work), sized
     # for the whole batch
     with make_executor(workers, scheduler) as ex:
@@ -153,7 +153,7 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
 
 def study_statistics(sims: pd.DataFrame, out: Path) -> dict:
     """Table 1 and its statistics from the simulations table, written to out/tables."""
-    from pipelines.statistics import anova_and_posthoc, markdown_table, ratio_table, table1
+    from pipelines.study.statistics import anova_and_posthoc, markdown_table, ratio_table, table1
     ratios = ratio_table(sims)
     t1 = table1(ratios) if len(ratios) else pd.DataFrame()
     stats = anova_and_posthoc(ratios) if len(ratios) else pd.DataFrame()
@@ -171,7 +171,7 @@ def study_figures(sims: pd.DataFrame, by_id: dict, processed: Path, out: Path,
                   names: tuple[str, ...] = STUDY_FIGURES) -> tuple[list[Path], dict]:
     """Figures 2 and 4-7 and the real cyclist's (those of them in `names`); returns (paths
     written, {figure: why it failed})."""
-    from pipelines.results_figures import RESULT_FIGURES
+    from pipelines.figures.results import RESULT_FIGURES
     figures, failed_figures = [], {}
     # the study's figures show its conditions; a batch without them (an OpenSim-route-only --raw)
     # has its trials in simulations.csv and the report's "A real cyclist" section instead
@@ -185,12 +185,12 @@ def study_figures(sims: pd.DataFrame, by_id: dict, processed: Path, out: Path,
             failed_figures[name] = f"{type(exc).__name__}: {exc}"
     if "fig4" in names and (sims.task == "isometric").any():  # an OpenSim-route-only --raw has none
         try:
-            from pipelines.figures import fig4
+            from pipelines.figures.paper import fig4
             figures += fig4(out / "figures", processed, rows=by_id)
         except Exception as exc:
             failed_figures["fig4"] = f"{type(exc).__name__}: {exc}"
     try:  # trials outside the study's conditions (the real cyclist), reported apart
-        from pipelines.real_cyclist import real_cyclist_figure
+        from pipelines.figures.real_cyclist import real_cyclist_figure
         if "real_cyclist" in names:
             figures += real_cyclist_figure(sims, by_id, processed, out / "figures")
     except Exception as exc:

@@ -1,4 +1,4 @@
-"""Processed trials on disk (written by `pipelines.process`): the collocation grid and its metadata."""
+"""Processed trials on disk (written by `pipelines.processing.process`): the collocation grid and its metadata."""
 from __future__ import annotations
 
 import json
@@ -56,14 +56,14 @@ def load_trial(csv: Path) -> ProcessedTrial:
     meta_file = csv.with_suffix(".json")
     if not csv.is_file() or not meta_file.is_file():
         raise FileNotFoundError(f"{csv}: processed trial (csv + json) not found; run "
-                                "python -m pipelines.process")
+                                "python -m pipelines.processing")
     grid = pd.read_csv(csv)
     numbers = grid.select_dtypes("number")
     finite = np.isfinite(numbers.to_numpy())
     if not finite.all():  # no solver can use it: say so here, not as a failure to converge
         cols = numbers.columns[~finite.all(axis=0)].tolist()
         raise ValueError(f"{csv}: non-finite values in {', '.join(cols)}; the processed trial is "
-                         "damaged: run python -m pipelines.process again")
+                         "damaged: run python -m pipelines.processing again")
     return ProcessedTrial(meta=json.loads(meta_file.read_text()), grid=grid, path=csv)
 
 
@@ -71,5 +71,5 @@ def load_processed(folder: Path) -> list[ProcessedTrial]:
     """Every processed trial under folder (one sub-folder per cyclist)."""
     trials = [load_trial(p) for p in sorted(Path(folder).glob("*/*.csv"))]
     if not trials:
-        raise FileNotFoundError(f"{folder}: no processed trials; run python -m pipelines.process")
+        raise FileNotFoundError(f"{folder}: no processed trials; run python -m pipelines.processing")
     return trials

@@ -1,6 +1,6 @@
 """Fit the measured joint-angle shapes that the virtual lab moves with.
 
-`python -m pipelines.fit_lab_kinematics [--recording DIR] [--out pipelines/virtual_lab/data/measured_kinematics.json]`
+`python -m pipelines.refit.lab_kinematics [--recording DIR] [--out pipelines/virtual_lab/data/measured_kinematics.json]`
 
 Reads the real seated recording (`reference_data/wilkinson-seated-sprint/`: OpenSim IK and pedal
 loads), takes the crank angle from a circle fitted to the right pedal's point of application,
@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pipelines.atomic import write_text_atomic
-from pipelines.reference_data import real_cyclist_dir
+from pipelines.runtime.atomic import write_text_atomic
+from pipelines.recordings.reference_data import real_cyclist_dir
 from pipelines.virtual_lab.measured import (DATA_FILE, HARMONICS, IK_FILE, LOADS_FILE,
                                             STEADY_CADENCE_TOLERANCE, COORDINATES, fit_fourier,
                                             steady_cycles)
@@ -67,7 +67,7 @@ def fit(folder: Path) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pipelines.fit_lab_kinematics", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m pipelines.refit.lab_kinematics", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--recording", type=Path, default=real_cyclist_dir())
     ap.add_argument("--out", type=Path, default=DATA_FILE)

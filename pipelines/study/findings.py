@@ -180,7 +180,7 @@ def _outside(r: pd.Series, task: str) -> str:
 
 def findings_section(csv: Path, runs_json: Path | None = None) -> list[str]:
     """The REPORT's "Which findings hold" from robustness.csv (and the sweeps' timings)."""
-    from pipelines.statistics import markdown_table
+    from pipelines.study.statistics import markdown_table
     table = pd.read_csv(csv)
     if not len(table):
         return ["## Which findings hold", "", f"{csv} holds no results.", ""]

@@ -1,4 +1,4 @@
-"""What the workers of a LocalCluster that pipelines.executor starts run at start-up (a module
+"""What the workers of a LocalCluster that pipelines.runtime.executor starts run at start-up (a module
 of its own because it imports distributed, which ProcessExecutor's users need not load)."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Process every recording: `python -m pipelines.process --raw data/raw --out data/processed`.
+"""Process every recording: `python -m pipelines.processing --raw data/raw --out data/processed`.
 
 For each cyclist (a folder with `<id>_subject.json`): read and check the static and pedalling
 trials, calibrate the leg model, then for each pedalling trial run inverse kinematics and
@@ -27,15 +27,15 @@ import numpy as np
 import pandas as pd
 
 from model.defaults import TRICEPS_SURAE_F0
-from pipelines.atomic import write_atomic, write_text_atomic
+from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.fast_csv import write_csv
-from pipelines.markersets import MarkerSet, load_marker_set
+from pipelines.recordings.markersets import MarkerSet, load_marker_set
 from pipelines.processing import plausibility as PL
 from pipelines.processing import settings as P
 from pipelines.processing.plausibility import Checks
 from pipelines.processing.calibration import calibrate, save_model
 from pipelines.processing.isometric import isometric_peak_force, isometric_trial
-from pipelines.crank import crank_torque, cycle_cadence_and_torque
+from pipelines.recordings.crank import crank_torque, cycle_cadence_and_torque
 from pipelines.processing.trial import (FORCE_CHANNELS, TrialError, check_forces, choose_cycle,
                                         clean_markers, grid_table, label_warnings, process_recording)
 from pipelines.recordings import RecordingError, read_recording, validate
@@ -80,7 +80,7 @@ def add_ankle_checks(meta: dict, grid: pd.DataFrame, csv: Path, support_if_excee
     """The trial's ankle demand against the muscles' capacity (pipelines.processing.
     ankle_capacity), before any simulation, and the ankle support its simulations use: "none"
     for the study's trials, `support_if_exceeded` for others whose demand exceeds the capacity."""
-    from pipelines.processed import ProcessedTrial
+    from pipelines.processing.processed import ProcessedTrial
     from pipelines.processing.ankle_capacity import capacity_check, check_all
     trial = ProcessedTrial(meta=meta, grid=grid, path=csv)
     checks = check_all(trial)
@@ -267,7 +267,7 @@ def process_subject(folder: Path, out: Path, ms: MarkerSet, report: Report,
     stage.mkdir(parents=True)
     try:
         if subject.opensim_only:  # OpenSim route: IK + loads + scaled model, no static trial
-            from pipelines.process_opensim import process_opensim_subject
+            from pipelines.processing.opensim_cyclist import process_opensim_subject
             process_opensim_subject(subject, stage, report, nodes)
         else:
             _process_subject(subject, subject_file, stage, ms, report, truth, options, nodes)
@@ -441,7 +441,7 @@ def process_all(raw: Path, out: Path, truth: Path | None = None,
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pipelines.process", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m pipelines.processing", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--raw", type=Path, default=Path("data/raw"))
     ap.add_argument("--out", type=Path, default=Path("data/processed"))

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipelines.processed import load_trial
+from pipelines.processing.processed import load_trial
 
 
 def _others(sims: pd.DataFrame) -> pd.DataFrame:
@@ -26,7 +26,7 @@ def real_cyclist_figure(sims: pd.DataFrame, rows: dict, processed: Path, out_dir
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from pipelines.plotting import fibre_colour, save_figure
+    from pipelines.figures.style import fibre_colour, save_figure
 
     others = _others(sims)
     trials = sorted({_trial_of(s) for s in others.sim_id})

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from pipelines import REPOSITORY
 
 #: the repository's own copy; nothing in the project reads data from outside the repository
 #: unless $REFERENCE_DATA says so
-REPOSITORY_DATA = Path(__file__).resolve().parents[1] / "reference_data"
+REPOSITORY_DATA = REPOSITORY / "reference_data"
 
 
 def reference_dir() -> Path:

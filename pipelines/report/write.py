@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipelines.atomic import write_text_atomic
-from pipelines.machine import machine_description
-from pipelines.statistics import CONDITION_ORDER, markdown_table
+from pipelines import REPOSITORY
+from pipelines.runtime.atomic import write_text_atomic
+from pipelines.runtime.machine import machine_description
+from pipelines.study.statistics import CONDITION_ORDER, markdown_table
 
 
 def _fmt(x, nd=3):
@@ -35,7 +36,7 @@ def _onsets(fig4: pd.DataFrame, threshold: float = 0.05) -> list[str]:
 def _peer_summary(csv: Path) -> str:
     """bench/peer_moco.py's sentence (bench/ is scripts, not a package: loaded by path)."""
     import importlib.util
-    spec = importlib.util.spec_from_file_location("bench_peer_moco", Path(__file__).resolve().parents[1] / "bench" / "peer_moco.py")
+    spec = importlib.util.spec_from_file_location("bench_peer_moco", REPOSITORY / "bench" / "peer_moco.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod.peer_summary(csv)
@@ -144,7 +145,7 @@ def write_report(out: Path, study: dict, stage_seconds: dict[str, float], proces
                          f"{_fmt(-g.v_over_V0_fast.min())} V0 of fast and {_fmt(-g.v_over_V0_slow.min())} V0 of slow fibres.")
     vel = out / "results" / "velocity_at_peak_force.csv"
     if vel.is_file():
-        from pipelines.velocity_at_peak_force import report_lines
+        from pipelines.study.velocity_at_peak_force import report_lines
         v = pd.read_csv(vel)
         v = v[v.condition.isin(CONDITION_ORDER)]   # the study's conditions (the real cyclist: below)
         if len(v):
@@ -161,11 +162,11 @@ def write_report(out: Path, study: dict, stage_seconds: dict[str, float], proces
           markdown_table(t1) if len(t1) else "(no data)", "", "Statistics:", "",
           markdown_table(stats) if len(stats) else "(no data)"]
     L += scaling_rule_lines(study.get("scaling"), sims)
-    from pipelines.real_cyclist import real_cyclist_section
+    from pipelines.figures.real_cyclist import real_cyclist_section
     L += real_cyclist_section(sims, processed, out, stage_seconds)
     robustness = out / "results" / "robustness.csv"
     if robustness.is_file():  # python -m pipelines.robustness (make robustness) has run
-        from pipelines.findings import findings_section
+        from pipelines.study.findings import findings_section
         try:
             L += findings_section(robustness, out / "results" / "robustness_runs.json")
         except Exception as exc:  # noqa: BLE001 - a damaged robustness.csv must not cost the report

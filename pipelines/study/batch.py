@@ -26,13 +26,14 @@ from typing import Iterable, Iterator
 
 from model.defaults import DEFAULT_SETTINGS, FAST, FIBRE_COMBINATIONS, MIXED, SLOW, ModelSettings
 from model.fibres import FibreType
-from pipelines.atomic import write_text_atomic
-from pipelines.executor import Executor, Outcome, make_executor
-from pipelines.machine import machine_description
+from pipelines import REPOSITORY
+from pipelines.runtime.atomic import write_text_atomic
+from pipelines.runtime.executor import Executor, Outcome, make_executor
+from pipelines.runtime.machine import machine_description
 
-MODEL_DIR = Path(__file__).resolve().parents[1] / "model"
+MODEL_DIR = REPOSITORY / "model"
 #: code outside model/ that also shapes a result: how trials are read and results written
-RESULT_CODE = [Path(__file__).resolve().parent / n for n in ("processed.py", "simulate.py", "batch.py")]
+RESULT_CODE = [REPOSITORY / "pipelines" / n for n in ("processing/processed.py", "study/simulate.py", "study/batch.py")]
 #: lock files in the cache folder (no leading dot: that marks temporary files). Every run holds
 #: RUN_LOCK shared; a run that can take it exclusively at its start is alone and may remove
 #: temporary files. WRITE_LOCK is held while one result is written.
@@ -120,7 +121,7 @@ def run_job(job: "Job | Prepare", processed: Path, key: str) -> tuple | None:
     if isinstance(job, Prepare):
         return prepare_structure(job.job, processed)
     from model.results import error_result
-    from pipelines.simulate import simulate
+    from pipelines.study.simulate import simulate
     t0 = time.perf_counter()
     attempts = []
     for seed in (job.seed, *RETRY_SEEDS):
@@ -150,13 +151,13 @@ class Prepare:
 
 
 def prepare_structure(job: Job, processed: Path) -> float:
-    """In a worker: the model of `job`'s structure (pipelines.simulate.model_for, kept by the
+    """In a worker: the model of `job`'s structure (pipelines.study.simulate.model_for, kept by the
     process) and, on the compiled route, its solver; returns the seconds it took."""
     t0 = time.perf_counter()
     from model.results import compiled
     from model.solver import compiled_route_error, default_route
-    from pipelines.processed import load_trial
-    from pipelines.simulate import model_for
+    from pipelines.processing.processed import load_trial
+    from pipelines.study.simulate import model_for
     trial = load_trial(processed / job.trial.split("_")[0] / f"{job.trial}.csv")
     m = model_for(job.fibre_types if job.task == "sensitivity" else job.fibres, job.cost,
                   len(trial.grid) - 1, trial.meta.get("ankle_support", "none"), job.settings)
@@ -166,7 +167,7 @@ def prepare_structure(job: Job, processed: Path) -> float:
 
 
 def structures_of(jobs: Iterable[Job]) -> list[Job]:
-    """One job per model structure among `jobs` (pipelines.simulate.model_for's key, less the
+    """One job per model structure among `jobs` (pipelines.study.simulate.model_for's key, less the
     nodes and the ankle support, which the trial gives): what `Prepare` needs."""
     from model.ocp import structure_key_settings
     seen: dict[tuple, Job] = {}
@@ -223,7 +224,7 @@ def record_outcome(outcome: Outcome, cache: Path) -> str:
     means a whole result) or write its crash file; returns the classification. A result is
     written once: under WRITE_LOCK, and not if another run has written that key meanwhile
     (its pair stays whole; a reader that has its JSON never gets another run's series)."""
-    from pipelines.simulate import write_result
+    from pipelines.study.simulate import write_result
     kind = classify(outcome)
     key = outcome.key
     with _locked(cache / WRITE_LOCK):
@@ -254,7 +255,7 @@ def clean_cache(cache: Path, keys: Iterable[str], temporary: bool = True) -> lis
 
 def interleave_structures(jobs: list[Job]) -> list[Job]:
     """The jobs reordered round-robin over model structures (costs; fibres are Params): each worker process
-    keeps one built model per structure (pipelines.simulate.model_for) and the compiled route
+    keeps one built model per structure (pipelines.study.simulate.model_for) and the compiled route
     saves each structure's solver for other processes, so with this order the workers start on
     different structures (each compiled once) and later load the others' solvers instead of
     compiling the same one at the same time."""
@@ -304,7 +305,7 @@ def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | N
         from tqdm import tqdm
         bar = tqdm(total=len(todo), desc="simulations", unit="sim", disable=not progress)
         # workers without the folder `import opensim` puts on LD_LIBRARY_PATH (see
-        # pipelines.executor.PROCESS_START_METHOD): OpenSim's libcasadi clashes with casadi's.
+        # pipelines.runtime.executor.PROCESS_START_METHOD): OpenSim's libcasadi clashes with casadi's.
         # Local workers (processes or a LocalCluster) start after this, with the clean one.
         from model.solver import without_foreign_casadi
         clean = without_foreign_casadi().get("LD_LIBRARY_PATH")

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
-from pipelines.atomic import write_atomic  # noqa: E402
+from pipelines.runtime.atomic import write_atomic  # noqa: E402
 
 #: Fibre colour code used by every figure (colour-blind-safe Okabe-Ito hues).
 FIBRE_COLOURS = {"slow": "#D55E00", "mixed": "#009E73", "fast": "#0072B2"}

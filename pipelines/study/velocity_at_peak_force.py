@@ -8,7 +8,7 @@ that node, the crank angle, the force, gasmed_r's muscle-tendon velocity and its
 (rigid tendon: cos(pennation) times the muscle-tendon velocity), lengthening positive, in m/s and in
 optimal fibre lengths per second. Node resolution: 360 / nodes degrees of crank angle.
 
-`python -m pipelines.velocity_at_peak_force --processed data/processed --out paper/results/velocity_at_peak_force.csv`
+`python -m pipelines.study.velocity_at_peak_force --processed data/processed --out paper/results/velocity_at_peak_force.csv`
 """
 from __future__ import annotations
 
@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipelines.atomic import write_atomic
-from pipelines.conditions import CONDITIONS
-from pipelines.processed import ProcessedTrial, load_processed
+from pipelines.runtime.atomic import write_atomic
+from pipelines.recordings.conditions import CONDITIONS
+from pipelines.processing.processed import ProcessedTrial, load_processed
 
 COLUMNS = ["cyclist", "condition", "crank_angle_deg", "peak_pedal_force_n", "gasmed_mtu_velocity_m_s",
            "gasmed_fibre_velocity_m_s", "gasmed_fibre_velocity_l0_s"]
@@ -77,7 +77,7 @@ def report_lines(table: pd.DataFrame) -> list[str]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pipelines.velocity_at_peak_force", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m pipelines.study.velocity_at_peak_force", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--processed", type=Path, default=Path("data/processed"))
     ap.add_argument("--out", type=Path, default=Path("paper/results/velocity_at_peak_force.csv"))

@@ -1,4 +1,4 @@
-"""Check that the solver chain is complete: `python -m pipelines.check_setup [--route ...]`.
+"""Check that the solver chain is complete: `python -m pipelines.runtime.check_setup [--route ...]`.
 
 Prints one line and exits 0 when it is; otherwise names the missing piece and the fixing command
 and exits 1. `--route all` (the default) checks both routes to Ipopt: the compiled one (CasADi and
@@ -85,7 +85,7 @@ def checked_routes(routes: set[str]) -> set[str]:
 
 def record_passed(routes: set[str]) -> None:
     """Stamp the routes that just passed (others keep their stamps)."""
-    from pipelines.atomic import write_text_atomic
+    from pipelines.runtime.atomic import write_text_atomic
     stamp = _read_stamp() | {r: chain_fingerprint(r) for r in routes}
     try:
         write_text_atomic(SETUP_STAMP, json.dumps(stamp, indent=1, sort_keys=True) + "\n")
@@ -94,7 +94,7 @@ def record_passed(routes: set[str]) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pipelines.check_setup", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m pipelines.runtime.check_setup", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--route", choices=["all", "default", "compiled", "reference"], default="all")
     ap.add_argument("--if-stale", action="store_true",

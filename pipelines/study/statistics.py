@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipelines.conditions import CONDITIONS
+from pipelines.recordings.conditions import CONDITIONS
 
 SIMULATION_COLUMNS = [
     "sim_id", "task", "cyclist", "cadence_rpm", "torque_nm", "fibres", "cost", "seed", "status",
@@ -84,7 +84,7 @@ def _constants(r: dict) -> dict:
 def _support(r: dict, meta: dict) -> dict:
     """Is the trial one of the study's conditions (Table 1)? Which ankle support did the run use
     ("none", "reserve", "strength"), and the reserve's share of the net ankle torque."""
-    from pipelines.conditions import CONDITIONS_BY_LABEL
+    from pipelines.recordings.conditions import CONDITIONS_BY_LABEL
     support = r.get("terms", {}).get("ankle_support", meta.get("ankle_support", "none"))
     share = r.get("terms", {}).get("reserve_share", 0.0 if support != "reserve" else np.nan)
     study = meta.get("study_condition", meta.get("trial") in CONDITIONS_BY_LABEL)

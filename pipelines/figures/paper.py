@@ -19,9 +19,9 @@ from model.curves import force_velocity
 from model.defaults import FAST, MIXED, SLOW
 from model.fibres import FibreType
 from model.metabolics import efficiency, normalised_metabolic_rate, normalised_power
-from pipelines.conditions import CONDITIONS
-from pipelines.plotting import fibre_colour, plt, save_figure
-from pipelines.processed import load_processed
+from pipelines.recordings.conditions import CONDITIONS
+from pipelines.figures.style import fibre_colour, plt, save_figure
+from pipelines.processing.processed import load_processed
 
 DEFAULT_OUT = Path("paper/figures")
 DEFAULT_PROCESSED = Path("data/processed")
@@ -142,14 +142,14 @@ def _isometric_trial(processed: Path) -> str:
         meta = csv.with_suffix(".json")
         if meta.is_file() and json.loads(meta.read_text()).get("task") != "pedalling":
             return csv.stem
-    raise FileNotFoundError(f"{processed}: no processed isometric trial; run python -m pipelines.process")
+    raise FileNotFoundError(f"{processed}: no processed isometric trial; run python -m pipelines.processing")
 
 
 def fig4_data(processed: Path, seed: int = 0, rows: dict | None = None) -> pd.DataFrame:
     """Isometric-task activations of the two plantarflexor fibres, both combinations and costs:
     from the batch's results when given (`rows`, by sim_id), otherwise solved here."""
     from model.defaults import FIBRE_COMBINATIONS
-    from pipelines.simulate import simulate
+    from pipelines.study.simulate import simulate
     trial = _isometric_trial(processed)
     out = []
     for cost in ("meta", "act"):

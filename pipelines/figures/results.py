@@ -8,10 +8,10 @@ import numpy as np
 import pandas as pd
 
 from model.leg import forward_kinematics
-from pipelines.plotting import combination_colour, fibre_colour, plt, save_figure, sns
-from pipelines.processed import load_trial
+from pipelines.figures.style import combination_colour, fibre_colour, plt, save_figure, sns
+from pipelines.processing.processed import load_trial
 from pipelines.processing.calibration import SubjectModel
-from pipelines.statistics import CONDITION_ORDER
+from pipelines.study.statistics import CONDITION_ORDER
 
 
 def _series(sims: pd.DataFrame, rows: dict) -> dict[str, pd.DataFrame]:
@@ -273,7 +273,7 @@ def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
     dashed min-activation), 60/13 and 140/13 in colour and the other conditions in grey, the
     default value marked by a dotted line, and ratio 1 (no preference) as a black line. Open
     markers: values outside the study's constraint (a metabolic share below 0.7 in pedalling)."""
-    from pipelines.findings import point_findings
+    from pipelines.study.findings import point_findings
     d = table[(table.condition != "isometric") & (table.status == "optimal")].copy()
     d["value_label"] = [_value_label(v) for v in d.value]
     factors = list(dict.fromkeys(table.factor))

@@ -8,16 +8,17 @@ import platform
 import sys
 from functools import lru_cache
 from pathlib import Path
+from pipelines import REPOSITORY
 
 #: the last description, stamped on a fingerprint of what it names (MACHINE_STAMP overrides):
 #: importing cyipopt to ask its Ipopt version costs a second (it imports scipy)
-MACHINE_STAMP = Path(os.environ.get("MACHINE_STAMP", Path(__file__).resolve().parents[1] / "data" / "machine.json"))
+MACHINE_STAMP = Path(os.environ.get("MACHINE_STAMP", REPOSITORY / "data" / "machine.json"))
 
 
 @lru_cache(maxsize=1)
 def machine_description() -> str:
     """Host, platform, cores, Python, Pyomo and Ipopt versions, e.g. for the report's timings."""
-    from pipelines.check_setup import _package
+    from pipelines.runtime.check_setup import _package
     key = json.dumps([platform.node(), platform.platform(), os.cpu_count(), sys.version,
                       _package("pyomo", "pyomo"), _package("cyipopt", "cyipopt-wheels")], default=str)
     try:
@@ -28,7 +29,7 @@ def machine_description() -> str:
         pass
     description = _describe()
     try:
-        from pipelines.atomic import write_text_atomic
+        from pipelines.runtime.atomic import write_text_atomic
         write_text_atomic(MACHINE_STAMP, json.dumps({"key": key, "description": description}) + "\n")
     except OSError:  # a read-only checkout: described again next time
         pass

@@ -20,7 +20,7 @@ with a matching stamp returns at once. A lock per variant lets parallel workers 
 for the same variant: one makes it, the others wait and reuse it. Only the virtual cohort is
 processed (the real cyclist of reference_data/ is not a variant of anything).
 
-`python -m pipelines.robustness_inputs [--root DIR] [--factors ...]` prepares every variant and
+`python -m pipelines.study.robustness_inputs [--root DIR] [--factors ...]` prepares every variant and
 prints the ranges the processed trials really have, and the time each variant took.
 """
 from __future__ import annotations
@@ -40,7 +40,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipelines.atomic import write_text_atomic
+from pipelines import REPOSITORY
+from pipelines.runtime.atomic import write_text_atomic
 
 #: the sweep values, deg for the ranges and grid intervals for the mesh; each is named with its
 #: source in docs/modelling-choices.md ("Robustness sweeps: input values")
@@ -61,9 +62,8 @@ STAMP = "inputs.json"
 ACHIEVED = "achieved.json"
 #: the recording every nodes variant processes, when data/raw is not the lab's current one
 DEFAULT_RECORDING = "default_recording"
-REPOSITORY = Path(__file__).resolve().parents[1]
 #: where the sweeps' code starts: recording, processing, and this module
-_ENTRY_MODULES = ("pipelines.virtual_lab.__main__", "pipelines.process", "pipelines.robustness_inputs")
+_ENTRY_MODULES = ("pipelines.virtual_lab.record", "pipelines.processing.process", "pipelines.study.robustness_inputs")
 
 
 def variant_name(factor: str, value: float) -> str:
@@ -89,10 +89,10 @@ def _check(factor: str, value: float) -> None:
 def code_files() -> list[Path]:
     """The repository's source files that recording and processing a variant can run: the
     import graph of _ENTRY_MODULES, followed statically as the reproduction's stage stamps follow
-    it (pipelines.stage_cache.code_files: the answer does not depend on what a worker happens to
+    it (pipelines.runtime.stage_cache.code_files: the answer does not depend on what a worker happens to
     have imported), plus the marker sets the processing reads."""
-    from pipelines.stage_cache import code_files as imported_files
-    data = sorted((REPOSITORY / "pipelines" / "markersets").glob("*.toml"))
+    from pipelines.runtime.stage_cache import code_files as imported_files
+    data = sorted((REPOSITORY / "pipelines" / "recordings" / "markersets").glob("*.toml"))
     return sorted(set(imported_files(_ENTRY_MODULES, REPOSITORY)) | set(data))
 
 
@@ -108,7 +108,7 @@ def code_version() -> str:
 
 
 def _key(factor: str, value: float, seed: int, cyclists: list[str] | None) -> dict:
-    from pipelines.virtual_lab.__main__ import lab_version
+    from pipelines.virtual_lab.record import lab_version
     return {"factor": factor, "value": float(value), "seed": int(seed), "cyclists": cyclists,
             "lab_version": lab_version(), "code_version": code_version()}
 
@@ -142,8 +142,8 @@ def _default_recording(root: Path, seed: int, cyclists: list[str] | None,
     """The virtual lab's default recording at this seed: `default_raw` (data/raw) when the lab
     made it at this version and seed without overrides, else one under root/default_recording/
     (recorded once, under a lock, for every nodes variant). Returns (raw folder, seconds spent)."""
-    from pipelines.virtual_lab.__main__ import STAMP as LAB_STAMP
-    from pipelines.virtual_lab.__main__ import record_cohort, stale_lab_recordings
+    from pipelines.virtual_lab.record import STAMP as LAB_STAMP
+    from pipelines.virtual_lab.record import record_cohort, stale_lab_recordings
     if default_raw is not None and (Path(default_raw) / LAB_STAMP).is_file() \
             and stale_lab_recordings(Path(default_raw), seed) is None:
         return Path(default_raw), 0.0
@@ -197,10 +197,10 @@ def _summary(trials: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]
 def _make_variant(factor: str, value: float, folder: Path, root: Path, seed: int,
                   cyclists: list[str] | None, default_raw: Path | None) -> dict:
     """Record (or find) and process one variant into `folder`; everything but the stamp."""
-    from pipelines.process import process_all
+    from pipelines.processing.process import process_all
     from pipelines.processing.settings import NODES
-    from pipelines.virtual_lab.__main__ import STAMP as LAB_STAMP
-    from pipelines.virtual_lab.__main__ import record_cohort
+    from pipelines.virtual_lab.record import STAMP as LAB_STAMP
+    from pipelines.virtual_lab.record import record_cohort
     from pipelines.virtual_lab.cohort import cohort_ids
     seconds = {}
     t0 = time.perf_counter()
@@ -262,7 +262,7 @@ def achieved(factor: str, value: float, root: Path) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pipelines.robustness_inputs",
+    ap = argparse.ArgumentParser(prog="python -m pipelines.study.robustness_inputs",
                                  description="Prepare every input variant of the robustness sweeps.")
     ap.add_argument("--root", type=Path, default=Path("data/robustness_inputs"))
     ap.add_argument("--factors", nargs="+", default=list(INPUT_FACTORS), choices=list(INPUT_FACTORS))

@@ -1,0 +1,1 @@
+"""Every figure of the reproduction, in one style (style.py)."""

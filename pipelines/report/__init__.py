@@ -1,0 +1,1 @@
+"""paper/REPORT.md from the study's results."""

@@ -1,0 +1,1 @@
+"""The study: one simulation, the batch, the scaling rule, statistics, findings, robustness."""

@@ -1,0 +1,430 @@
+"""Which findings hold: one-factor-at-a-time sweeps about the defaults, `python -m pipelines.robustness`.
+
+    python -m pipelines.robustness [--jobs N] [--scheduler ADDR] [--factors f1 f2 ...] [--quick]
+
+At each value of a factor: the three cyclists' six conditions and the isometric ramp, slow-fast,
+under both costs (38 simulations), with the scaling rule (model/cost_scaling.py) applied from that
+value's own reference simulation, so every point is the study as it would be run with that one
+choice changed. Factors (values and sources: docs/modelling-choices.md, "The robustness study"):
+
+- w_meta (w_act = 1 - w_meta): it cannot change the min-activation optimum nor anything
+  reported from it, so it makes no new min-activation jobs; the default's are used at every
+  value (`act_from_default` in the CSV);
+- peak efficiencies (every entry of PEAK_EFFICIENCY_SOURCES) and the lengthening floor of the
+  metabolic curve: they leave the min-activation optimum as it is but change the metabolic cost
+  reported for it, which the claim "a lower metabolic cost" compares, so the min-activation jobs
+  run again with them (same activations, that value's metabolic model);
+- the initial guess (seeds 0-4; the scaling rule's reference keeps seed 0);
+- the inputs (pipelines.study.robustness_inputs, when present): the mesh (nodes), the virtual lab's
+  ankle and knee ranges of motion.
+
+The default point is the study's own jobs (same cache keys, so reused from the study's cache).
+Writes paper/results/robustness.csv (one row per simulation), paper/results/robustness_runs.json
+(what each sweep cost), paper/figures/robustness.png; pipelines/report/write.py turns them into the
+section "Which findings hold". `--factors` runs a subset and keeps the other factors' rows.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+
+from model.cost_scaling import RULE_W_META
+from model.defaults import DEFAULT_SETTINGS, PEAK_EFFICIENCY_SOURCES, ModelSettings
+from pipelines.runtime.atomic import write_atomic, write_text_atomic
+from pipelines.study.batch import Job, run_batch, study_jobs
+from pipelines.study.findings import recruitment_order
+from pipelines.study.run import reference_job, reference_trial, rule_from_row
+
+#: w_meta values (w_act = 1 - w_meta): from the issue's "about 0.5" up to 0.99, dense near 1,
+#: where the study's constraint (metabolic share > 0.7 in every simulation) is met
+W_META_VALUES = (0.5, 0.7, 0.9, 0.95, 0.97, 0.98, 0.985, 0.99)
+#: lengthening floor of the metabolic curve, fractions of phi(0); the issue asks for 0.3, 0.5 and
+#: 1.0, but the C2 tail joined to Minetti's slope at v = 0 must fall from phi(0), so 1.0 cannot be
+#: represented; 0.99 stands for it (lengthening as dear as isometric to within 1 %; the tail then
+#: falls to it within a few hundredths of V0), docs/modelling-choices.md
+META_ECC_FLOORS = (0.3, 0.5, 0.7, 0.9, 0.99)
+#: seeds of the random initial guess
+SEEDS = (0, 1, 2, 3, 4)
+#: what --quick runs: two values of one factor, one cyclist, one condition
+QUICK_CYCLIST, QUICK_CONDITION = "C01", "60rpm_13Nm"
+CSV_COLUMNS = ["factor", "value", "is_default", "cost", "condition", "cyclist", "ratio", "status",
+               "metabolic_share", "solve_s", "seed", "nodes", "sim_id", "s_meta", "s_act", "w_meta",
+               "metabolic_cost", "first_recruited", "act_from_default", "objective", "cadence_rpm",
+               "torque_nm", "cache_key"]
+
+
+def _weights(s: ModelSettings, w: float) -> ModelSettings:
+    return replace(s, cost_constants=replace(s.cost_constants, w_meta=float(w), w_act=round(1.0 - float(w), 12)))
+
+
+def _efficiencies(s: ModelSettings, source: str) -> ModelSettings:
+    slow, fast = PEAK_EFFICIENCY_SOURCES[source]
+    return replace(s, peak_efficiency_slow=slow, peak_efficiency_fast=fast)
+
+
+def _floor(s: ModelSettings, floor: float) -> ModelSettings:
+    return replace(s, curves=replace(s.curves, meta_ecc_floor=float(floor)))
+
+
+@dataclass(frozen=True)
+class SettingsFactor:
+    """A factor that changes the model's settings: its values, its default, how a value changes
+    the settings, and whether it can change the min-activation optimum."""
+
+    values: tuple
+    default: Any
+    apply: Callable[[ModelSettings, Any], ModelSettings]
+    changes_act: bool = False
+
+
+SETTINGS_FACTORS: dict[str, SettingsFactor] = {
+    "w_meta": SettingsFactor(W_META_VALUES, RULE_W_META, _weights),
+    # these two leave the min-activation optimum alone but not the metabolic cost reported for it
+    "peak_efficiency": SettingsFactor(tuple(PEAK_EFFICIENCY_SOURCES), next(iter(PEAK_EFFICIENCY_SOURCES)),
+                                      _efficiencies, changes_act=True),
+    "meta_ecc_floor": SettingsFactor(META_ECC_FLOORS, DEFAULT_SETTINGS.curves.meta_ecc_floor, _floor,
+                                     changes_act=True),
+}
+SEED_FACTOR = "seed"
+
+
+def inputs_module_present() -> bool:
+    """pipelines/study/robustness_inputs.py in this checkout (an installed copy of another checkout
+    may not match this code)."""
+    return (Path(__file__).resolve().parent / "robustness_inputs.py").is_file()
+
+
+def input_factors() -> tuple[dict[str, tuple], dict[str, Any], Callable | None, str]:
+    """The input factors of pipelines.study.robustness_inputs (values, defaults, prepare_inputs) and a
+    note; empty with a note saying why when that module is not there."""
+    if not inputs_module_present():
+        return {}, {}, None, ("input factors (mesh, ankle and knee range) left out: "
+                              "pipelines/study/robustness_inputs.py is not in this checkout")
+    try:
+        from pipelines.study import robustness_inputs as ri
+    except ImportError as exc:
+        return {}, {}, None, (f"input factors (mesh, ankle and knee range) left out: "
+                              f"pipelines.study.robustness_inputs cannot be imported ({exc})")
+    defaults = dict(getattr(ri, "INPUT_DEFAULTS", {}))
+    if "nodes" in ri.INPUT_FACTORS and "nodes" not in defaults:
+        from pipelines.processing.settings import NODES
+        defaults["nodes"] = NODES
+    return dict(ri.INPUT_FACTORS), defaults, ri.prepare_inputs, ""
+
+
+def all_factors() -> list[str]:
+    return [*SETTINGS_FACTORS, SEED_FACTOR, *input_factors()[0]]
+
+
+@dataclass(frozen=True)
+class Point:
+    """One value of one factor: where its trials are, its settings before the scaling rule, and
+    its seed."""
+
+    factor: str
+    value: Any
+    is_default: bool
+    processed: Path
+    settings: ModelSettings = DEFAULT_SETTINGS
+    seed: int = 0
+    act_from_default: bool = False
+
+    @property
+    def key(self) -> str:
+        return f"{self.factor}={self.value}"
+
+
+def _same(a, b) -> bool:
+    try:
+        return math.isclose(float(a), float(b), rel_tol=1e-12)
+    except (TypeError, ValueError):
+        return a == b
+
+
+def sweep_points(factor: str, processed: Path, inputs_root: Path, quick: bool = False) -> list[Point]:
+    """The points of one factor (the default's among them), inputs prepared for input factors."""
+    if factor in SETTINGS_FACTORS:
+        f = SETTINGS_FACTORS[factor]
+        values = _quick_values(f.values, f.default) if quick else f.values
+        return [Point(factor, v, _same(v, f.default), processed, f.apply(DEFAULT_SETTINGS, v),
+                      act_from_default=not f.changes_act) for v in values]
+    if factor == SEED_FACTOR:
+        values = _quick_values(SEEDS, 0) if quick else SEEDS
+        return [Point(factor, s, s == 0, processed, seed=int(s)) for s in values]
+    values, defaults, prepare, note = input_factors()
+    if factor not in values:
+        raise ValueError(f"unknown factor {factor!r}; known: {', '.join(all_factors())}" + (f" ({note})" if note else ""))
+    if factor not in defaults:  # the lab draws it per cyclist: the default is what its data have
+        defaults[factor] = measured_default(factor, processed)
+    chosen = _quick_values(values[factor], defaults.get(factor)) if quick else values[factor]
+    points = [] if any(_same(v, defaults[factor]) for v in chosen) else [
+        Point(factor, defaults[factor], True, processed)]
+    for v in chosen:
+        default = _same(v, defaults[factor])
+        folder = processed if default else Path(prepare(factor, v, inputs_root, seed=0))
+        points.append(Point(factor, v, default, folder))
+    return sorted(points, key=lambda p: float(p.value))
+
+
+def measured_default(factor: str, processed: Path) -> float:
+    """The study's own value of an input factor the virtual lab draws per cyclist (ankle range,
+    knee range from the bike fit): the mean over its processed pedalling trials, deg, to 0.1."""
+    from pipelines.study.robustness_inputs import measure_achieved
+    from pipelines.virtual_lab.cohort import cohort_ids
+    cohort = set(cohort_ids())  # the sweeps vary the virtual cohort, not the real cyclist
+    trials = [t for name, t in measure_achieved(processed).items() if name.split("_")[0] in cohort]
+    values = [t[factor] for t in trials if factor in t]
+    if not values:
+        raise ValueError(f"{processed}: no processed pedalling trial to measure the default {factor} from")
+    return round(sum(values) / len(values), 1)
+
+
+def _quick_values(values: tuple, default) -> tuple:
+    """Two values: the default (if in the sweep) and the last other one."""
+    others = [v for v in values if not _same(v, default)]
+    first = [v for v in values if _same(v, default)][:1] or list(values[:1])
+    return tuple(first + others[-1:])
+
+
+def point_jobs(point: Point, settings: ModelSettings, quick: bool) -> list[Job]:
+    """The point's simulations: slow-fast, both costs, at the study's conditions (and the
+    isometric task); only the min-metabolic-activation ones when the default's act results are
+    used."""
+    from pipelines.recordings.conditions import CONDITIONS_BY_LABEL
+    jobs = []
+    for j in study_jobs(point.processed, sensitivity=False, seed=point.seed, settings=settings):
+        cyclist, condition = j.trial.split("_", 1)
+        if j.fibres != "slow-fast" or (j.task == "pedalling" and condition not in CONDITIONS_BY_LABEL):
+            continue
+        if quick and (cyclist != QUICK_CYCLIST or condition != QUICK_CONDITION):
+            continue
+        if point.act_from_default and j.cost == "act" and not point.is_default:
+            continue
+        jobs.append(replace(j, sim_id=f"{point.key}:{j.sim_id}"))
+    return jobs
+
+
+def _reference_settings(point: Point) -> ModelSettings:
+    """The settings the point's reference simulation runs with: the point's curves and
+    efficiencies (they fix the metabolic term), the default cost constants (the min-activation
+    optimum does not depend on them), so points differing only in w_meta share one reference."""
+    return replace(point.settings, cost_constants=DEFAULT_SETTINGS.cost_constants)
+
+
+def _by_folder(items: list, folder: Callable) -> dict[Path, list]:
+    groups: dict[Path, list] = {}
+    for it in items:
+        groups.setdefault(Path(folder(it)), []).append(it)
+    return groups
+
+
+def run_factor(factor: str, processed: Path, cache: Path, inputs_root: Path, executor, workers: int,
+               quick: bool = False, progress: bool = True) -> tuple[pd.DataFrame, dict]:
+    """One sweep: its inputs, the scaling rule at each point, its simulations; returns its rows
+    (CSV_COLUMNS) and what it cost."""
+    from pipelines.study.statistics import simulations_table
+    t0 = time.perf_counter()
+    points = sweep_points(factor, processed, inputs_root, quick)
+    t_inputs = time.perf_counter() - t0
+    # the scaling rule at every point, from its reference simulation (cached like any job); points
+    # whose reference settings agree share one
+    refs = {}
+    for folder, pts in _by_folder(points, lambda p: p.processed).items():
+        trial, note = reference_trial(folder)
+        distinct = list(dict.fromkeys(_reference_settings(p) for p in pts))
+        jobs = [replace(reference_job(trial, s), sim_id=f"{reference_job(trial, s).sim_id}-{k}")
+                for k, s in enumerate(distinct)]
+        rows, _ = run_batch(folder, cache, jobs, workers, progress, executor=executor)
+        row_of = dict(zip(distinct, rows))  # run_batch keeps the jobs' order
+        for p in pts:
+            w = p.value if p.factor == "w_meta" else None  # the sweep's own weight, else the rule's
+            refs[p.key] = rule_from_row(p.settings, row_of[_reference_settings(p)], note, w_meta=w)[0]
+    t_refs = time.perf_counter() - t0 - t_inputs
+    tables, stats = [], {"solved": 0, "cached": 0}
+    for folder, pts in _by_folder(points, lambda p: p.processed).items():
+        jobs, owner = [], {}
+        for p in pts:
+            for j in point_jobs(p, refs[p.key], quick):
+                jobs.append(j)
+                owner[j.sim_id] = p.key
+        rows, st = run_batch(folder, cache, jobs, workers, progress, executor=executor)
+        # a cached result keeps the sim_id it was first computed under (the study's): name it
+        # by this sweep's job (run_batch keeps the jobs' order)
+        rows = [r | {"sim_id": j.sim_id} for j, r in zip(jobs, rows)]
+        stats["solved"] += st["solved"]
+        stats["cached"] += st["cached"]
+        sims = simulations_table(rows, folder)
+        sims["point"] = [owner[s] for s in sims.sim_id]
+        sims["nodes"] = [_nodes(folder, r["trial"]) for r in rows]
+        sims["first_recruited"] = [_order(r) for r in rows]
+        sims["cache_key"] = [r.get("cache_key") for r in rows]
+        tables.append(sims)
+    sims = pd.concat(tables, ignore_index=True)
+    table = _rows(sims, points)
+    wall = time.perf_counter() - t0
+    solve = float(pd.to_numeric(sims.solve_s, errors="coerce").fillna(0).sum())
+    build = float(pd.to_numeric(sims.build_s, errors="coerce").fillna(0).sum())
+    parts = {"preparing inputs": t_inputs, "Ipopt solves (compiling each new structure's solver included)": solve,
+             "model builds": build}
+    run = {"values": len(points), "wall_s": wall, "workers": workers, "inputs_s": t_inputs,
+           "scaling_rule_s": t_refs, "solve_s_sum": solve, "build_s_sum": build,
+           "dominated_by": max(parts, key=parts.get) if stats["solved"] or t_inputs > 1 else "reading the cache",
+           **stats}
+    return table, run
+
+
+def _nodes(folder: Path, trial: str) -> int | None:
+    meta = json.loads((folder / trial.split("_")[0] / f"{trial}.json").read_text())
+    return meta.get("nodes")
+
+
+def _order(row: dict) -> str | None:
+    """The isometric ramp's recruitment order (pipelines.study.findings.recruitment_order)."""
+    if row.get("task") != "isometric" or row.get("status") != "optimal":
+        return None
+    s = pd.read_csv(row["series_file"])
+    slow = "pf1" if row.get("pf1_type") == "slow" else "pf2"
+    fast = "pf2" if slow == "pf1" else "pf1"
+    return recruitment_order(s.time_s.to_numpy(), s[f"{slow}_activation"].to_numpy(), s[f"{fast}_activation"].to_numpy())
+
+
+def _ratio(r) -> float:
+    if r.status != "optimal":
+        return np.nan
+    slow, fast = (r.mean_act_pf1, r.mean_act_pf2) if r.pf1_type == "slow" else (r.mean_act_pf2, r.mean_act_pf1)
+    return slow / fast
+
+
+def _rows(sims: pd.DataFrame, points: list[Point]) -> pd.DataFrame:
+    """The CSV's rows: every simulation of every point, with the default's min-activation rows
+    repeated at the points that use them."""
+    sims = sims.copy()
+    sims["ratio"] = [_ratio(r) for r in sims.itertuples()]
+    out = []
+    for p in points:
+        own = sims[sims.point == p.key]
+        rows = own.assign(act_from_default=False)
+        if p.act_from_default and not p.is_default:
+            default = next((q for q in points if q.is_default), None)
+            if default is not None:
+                act = sims[(sims.point == default.key) & (sims.cost == "act")]
+                rows = pd.concat([rows, act.assign(act_from_default=True)], ignore_index=True)
+        out.append(rows.assign(factor=p.factor, value=p.value, is_default=p.is_default))
+    d = pd.concat(out, ignore_index=True)
+    d["metabolic_share"] = d.meta_share
+    return d[CSV_COLUMNS]
+
+
+def write_outputs(table: pd.DataFrame, runs: dict, out: Path) -> list[Path]:
+    """robustness.csv (rows of other factors already there kept), robustness_runs.json, and the
+    figure; returns the paths written."""
+    csv, js = out / "results" / "robustness.csv", out / "results" / "robustness_runs.json"
+    prev = json.loads(js.read_text()) if js.is_file() else {}
+    if csv.is_file() and not runs.get("quick") and not prev.get("quick", True):
+        # a subset of the factors: the other factors' rows and timings of a full run stay
+        old = pd.read_csv(csv)
+        table = pd.concat([old[~old.factor.isin(table.factor.unique())], table], ignore_index=True)
+        runs["sweeps"] = {**{k: v for k, v in prev.get("sweeps", {}).items() if k not in runs["sweeps"]},
+                          **runs["sweeps"]}
+    write_atomic(csv, lambda p: table.to_csv(p, index=False, float_format="%.6g"))
+    write_text_atomic(js, json.dumps(runs, indent=1, default=str) + "\n")
+    from pipelines.figures.results import robustness_figure
+    return [csv, js, *robustness_figure(table, out / "figures")]
+
+
+def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, factors: list[str] | None = None,
+                   workers: int | None = None, scheduler: str | None = None, quick: bool = False,
+                   executor=None, progress: bool = True) -> dict:
+    """Every sweep named (default: all), through one executor (`make_executor(workers,
+    scheduler)` unless given); writes the outputs. Returns {"table", "runs", "paths"}."""
+    import os
+    from pipelines.runtime.executor import SchedulerUnreachable, make_executor
+    from pipelines.runtime.machine import machine_description
+    names = factors or all_factors()
+    if quick:
+        names = names[:1]
+    workers = workers or os.cpu_count() or 1
+    t0 = time.perf_counter()
+    tables, sweeps, failed = [], {}, {}
+    with contextlib.nullcontext(executor) if executor is not None else make_executor(workers, scheduler) as ex:
+        for f in names:
+            try:
+                table, run = run_factor(f, processed, cache, inputs_root, ex, workers, quick, progress)
+            except (KeyboardInterrupt, SchedulerUnreachable):  # every sweep would fail alike
+                raise
+            except Exception as exc:  # noqa: BLE001 - one sweep that cannot run does not cost the others
+                failed[f] = f"{type(exc).__name__}: {exc}"
+                print(f"  {f}: failed ({failed[f]})", file=sys.stderr)
+                continue
+            tables.append(table)
+            sweeps[f] = run
+            if progress:
+                print(f"  {f}: {run['values']} values, {run['solved']} solved, {run['cached']} cached, "
+                      f"{run['wall_s']:.1f} s (dominated by {run['dominated_by']})")
+    note = input_factors()[3]
+    notes = ([note] if note else []) + [f"the sweep {f} could not run: {why}" for f, why in failed.items()]
+    runs = {"sweeps": sweeps, "wall_s": time.perf_counter() - t0, "workers": workers,
+            "scheduler": scheduler or "a Dask LocalCluster on this machine", "machine": machine_description(), "quick": quick,
+            "notes": notes, "failed_sweeps": failed, "computed_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
+    if not tables:
+        raise RuntimeError("no sweep could run: " + "; ".join(notes))
+    table = pd.concat(tables, ignore_index=True)
+    paths = write_outputs(table, runs, out)
+    return {"table": table, "runs": runs, "paths": paths}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pipelines.robustness", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--processed", type=Path, default=Path("data/processed"))
+    ap.add_argument("--out", type=Path, default=Path("paper"))
+    ap.add_argument("--cache", type=Path, default=Path("data/simulations/cache"), help="the study's cache")
+    ap.add_argument("--inputs", type=Path, default=Path("data/robustness_inputs"),
+                    help="where the input variants are recorded and processed")
+    ap.add_argument("--jobs", type=int, default=None, help="workers (default: all cores)")
+    from pipelines.runtime.executor import add_scheduler_option
+    add_scheduler_option(ap)
+    ap.add_argument("--factors", nargs="*", default=None, help=f"a subset of the sweeps (default all)")
+    ap.add_argument("--quick", action="store_true",
+                    help="a reduced sweep for testing: two values of one factor, one cyclist, one condition")
+    args = ap.parse_args(argv)
+    if not any(args.processed.glob("*/*.csv")):
+        print(f"error: {args.processed} holds no processed trials; run `python -m pipelines.reproduce` "
+              "(or pipelines.processing.process) first", file=sys.stderr)
+        return 2
+    known = all_factors()
+    bad = [f for f in args.factors or [] if f not in known]
+    if bad:
+        print(f"error: unknown factor(s) {', '.join(bad)}; known: {', '.join(known)}", file=sys.stderr)
+        return 2
+    try:
+        res = run_robustness(args.processed, args.out, args.cache, args.inputs, args.factors, args.jobs,
+                             args.scheduler, args.quick)
+    except KeyboardInterrupt:
+        print("interrupted: finished simulations stay cached", file=sys.stderr)
+        return 130
+    except ConnectionError as exc:  # pipelines.runtime.executor.SchedulerUnreachable: --scheduler is wrong
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for n in res["runs"]["notes"]:
+        print(f"note: {n}")
+    for p in res["paths"]:
+        print(f"wrote {p}")
+    t = res["table"]
+    print(f"robustness: {len(t)} rows, {(t.status != 'optimal').sum()} not solved; wall time "
+          f"{res['runs']['wall_s']:.1f} s on {res['runs']['workers']} workers")
+    return 1 if res["runs"]["failed_sweeps"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,141 @@
+"""One simulation: `python -m pipelines.simulate --trial C01_60rpm_13Nm --fibres slow-fast --cost meta`.
+
+Builds the optimal-control problem for a processed trial, solves it, and writes
+`<out>/<trial>_<fibres>_<cost>_s<seed>.json` (scalars: status, Ipopt's message and iterations,
+cost terms and shares, timings) and, if it solved, `.csv` (the time series). Files are written
+to a temporary name and renamed; a failed solve writes only its JSON (status "failed"), and the
+command exits 1.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from model.defaults import DEFAULT_SETTINGS, ModelSettings
+from model.ocp import build_model, set_fibres, set_trial
+from model.results import Result, solve
+from model.solver import SOLVER_ROUTES
+from pipelines.runtime.atomic import write_atomic, write_text_atomic
+from pipelines.fast_csv import write_csv
+from pipelines.processing.processed import load_trial
+from pipelines.processing.calibration import SubjectModel
+
+#: Built models of this process, one per structure (number of fibre types, cost, nodes, the
+#: settings and ankle support as model.ocp.structure_key_settings): a simulation only puts its
+#: fibres, cost constants, ankle support and trial into the model (model.ocp.set_fibres,
+#: set_cost_constants, set_ankle_support, set_trial), and the compiled route's solver, made with the model, is
+#: reused with it (batch workers solve many trials per process). Least recently used first.
+_MODELS: dict = {}
+#: built models a process keeps: a robustness sweep visits many settings, each its own structure
+#: (about 50-100 MB each with its compiled solver); the batch's jobs come grouped by settings, so
+#: a model evicted here is rarely needed again
+MAX_MODELS = 6
+
+
+def model_for(fibres, cost, nodes: int, ankle_support: str = "none",
+              settings: ModelSettings = DEFAULT_SETTINGS):
+    """The process's model of this structure (built at first use) with these fibres in it."""
+    from model.defaults import FIBRE_COMBINATIONS
+    from model.ocp import set_ankle_support, set_cost_constants, structure_key_settings
+    n = len(FIBRE_COMBINATIONS[fibres] if isinstance(fibres, str) else tuple(fibres))
+    key = (n, cost, nodes, *structure_key_settings(settings, cost, ankle_support))
+    m = _MODELS.pop(key, None)
+    if m is None:
+        m = build_model(fibres, cost, nodes, ankle_support=ankle_support, settings=settings)
+    _MODELS[key] = m  # most recently used last
+    while len(_MODELS) > MAX_MODELS:
+        _MODELS.pop(next(iter(_MODELS)))
+    set_fibres(m, fibres)
+    set_cost_constants(m, settings.cost_constants)
+    set_ankle_support(m, ankle_support)
+    return m
+
+
+def load_inputs(processed: Path, trial: str):
+    subject = trial.split("_")[0]
+    folder = processed / subject
+    tr = load_trial(folder / f"{trial}.csv")
+    model = SubjectModel.from_json((folder / tr.meta["model_file"]).read_text())
+    return tr, model
+
+
+def simulate(processed: Path, trial: str, fibres: str, cost: str, seed: int = 0,
+             options: dict | None = None, route: str | None = None,
+             ankle_support: str | None = None,
+             settings: ModelSettings = DEFAULT_SETTINGS) -> Result:
+    """One simulation in this process's model of its structure (`model_for`). `ankle_support`:
+    None takes the processed trial's ("none" for the study's trials; see
+    pipelines.processing.process.add_ankle_checks). `settings`: the model's constants
+    (model.defaults.ModelSettings)."""
+    import time
+    tr, subject_model = load_inputs(processed, trial)
+    support = ankle_support or tr.meta.get("ankle_support", "none")
+    t0 = time.perf_counter()
+    m = model_for(fibres, cost, len(tr.grid) - 1, support, settings)
+    t1 = time.perf_counter()
+    set_trial(m, tr, subject_model, seed)
+    m.build_seconds = time.perf_counter() - t0
+    result = solve(m, options, route)
+    result.timings |= {"model_s": t1 - t0, **m.trial_timings}
+    add_ankle_support(result, m)
+    return result
+
+
+def add_ankle_support(result: Result, m) -> None:
+    """The ankle support the problem used and, with a reserve, its share of the net ankle
+    torque, int |tau_res| dt / int |tau_mus + tau_res| dt, from the reported series."""
+    import numpy as np
+    result.terms["ankle_support"] = m.ankle_support
+    if not (result.ok and m.ankle_support == "reserve"):
+        return
+    s = result.series
+    tau, t = s["ankle_reserve_torque_nm"].to_numpy(), s["time_s"].to_numpy()
+    net = s["ankle_muscle_torque_nm"].to_numpy() + tau
+    result.terms["reserve_share"] = float(np.trapezoid(np.abs(tau), t) / np.trapezoid(np.abs(net), t))
+
+
+def write_result(result: Result, out: Path, stem: str, extra: dict | None = None) -> Path:
+    scalars = {**(extra or {}), **result.scalars()}
+    if result.ok:
+        write_atomic(out / f"{stem}.csv", lambda p: write_csv(result.series, p, float_format="%.10g"))
+    write_text_atomic(out / f"{stem}.json", json.dumps(scalars, indent=1, default=float) + "\n")
+    return out / f"{stem}.json"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pipelines.simulate", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--trial", required=True, help="processed trial, e.g. C01_60rpm_13Nm or C01_isometric")
+    ap.add_argument("--fibres", default="slow-fast", choices=["slow-fast", "mixed-mixed"])
+    ap.add_argument("--cost", default="meta", choices=["act", "meta"])
+    ap.add_argument("--seed", type=int, default=0, help="seed of the random initial guess")
+    ap.add_argument("--processed", type=Path, default=Path("data/processed"))
+    ap.add_argument("--out", type=Path, default=Path("data/simulations"))
+    ap.add_argument("--max-iter", type=int, default=None, help="Ipopt's iteration limit")
+    ap.add_argument("--solver-route", choices=SOLVER_ROUTES, default=None,
+                    help="compiled (CasADi, the default) or reference (cyipopt); "
+                         "OCP_SOLVER_ROUTE sets the default")
+    args = ap.parse_args(argv)
+    try:
+        result = simulate(args.processed, args.trial, args.fibres, args.cost, args.seed,
+                          {"max_iter": args.max_iter} if args.max_iter else None, args.solver_route)
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    stem = f"{args.trial}_{args.fibres}_{args.cost}_s{args.seed}"
+    path = write_result(result, args.out, stem, {"trial": args.trial, "fibres": args.fibres,
+                                                 "cost": args.cost})
+    shares = ", ".join(f"{k} {v:.3f}" for k, v in result.shares.items())
+    print(f"{stem}: {result.status} after {result.iterations} iterations, J = {result.objective:.6g} "
+          f"({shares}); build {result.timings['build_s']:.2f} s, solve {result.timings['solve_s']:.2f} s -> {path}")
+    if result.status == "error":
+        print(f"  error: {result.message}\n{result.traceback}", file=sys.stderr)
+    elif not result.ok:
+        print(f"  Ipopt: {result.message}", file=sys.stderr)
+    return 0 if result.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
