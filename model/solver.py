@@ -133,27 +133,11 @@ _CHECKED: set = set()
 _COMPILED_IMPORT_ERROR: list = []
 
 
-def without_foreign_casadi(env: dict | None = None) -> dict:
-    """A copy of `env` (default os.environ) whose LD_LIBRARY_PATH lists no folder holding a
-    libcasadi: `import opensim` prepends its own folder (with OpenSim's libcasadi.so.3.7) to
-    LD_LIBRARY_PATH, and a child process started with it would load that library instead of
-    the casadi package's and lose the compiled route. OpenSim finds its libraries without it."""
-    env = dict(os.environ if env is None else env)
-    parts = [p for p in env.get("LD_LIBRARY_PATH", "").split(os.pathsep) if p]
-    keep = [p for p in parts if not any(Path(p).glob("libcasadi.so*"))]
-    if keep != parts:
-        if keep:
-            env["LD_LIBRARY_PATH"] = os.pathsep.join(keep)
-        else:
-            env.pop("LD_LIBRARY_PATH", None)
-    return env
-
-
 def compiled_route_error() -> str | None:
-    """None if CasADi imports in this process, else why not. OpenSim 4.6 bundles its own
-    libcasadi.so.3.7 with the same soname as the casadi package's, so a process that imported
-    opensim first cannot load casadi (and the reverse): there the compiled route is not
-    available and `model.results.solve` uses the reference route."""
+    """None if CasADi imports in this process, else why not (then `model.results.solve` uses
+    the reference route). OpenSim 4.6 bundles its own libcasadi.so.3.7 with the same soname as
+    the casadi package's, so a process that imported opensim first cannot load casadi: the
+    pipelines run OpenSim in a process of its own (pipelines.runtime.own_process)."""
     if not _COMPILED_IMPORT_ERROR:
         try:
             import casadi  # noqa: F401

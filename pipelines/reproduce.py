@@ -13,47 +13,22 @@ every figure was drawn (130 after Ctrl-C).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
 from typing import Callable, Sequence
 
 from pipelines import REPOSITORY
-from pipelines.side_jobs import SideJobError, SideJobs
-from pipelines.runtime.stage_cache import Stage, stamp_path
 from pipelines.runtime.executor import add_scheduler_option, executor_note
+from pipelines.runtime.stage_cache import Stage, stamp_path
 
 StageFn = tuple[str, Callable[[argparse.Namespace], None]]
 #: the stage modules a stage runs (what they import is found by pipelines.runtime.stage_cache)
-PROCESSING_CODE = ("pipelines.processing.process", "pipelines.processing.opensim_cyclist", "pipelines.study.velocity_at_peak_force")
+PROCESSING_CODE = ("pipelines.processing.process", "pipelines.processing.opensim_cyclist",
+                   "pipelines.study.velocity_at_peak_force")
 VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.record", "pipelines.figures.virtual_lab")
 FIGURES_CODE = ("pipelines.figures.paper",)
-RESULTS_CODE = ("pipelines.study.run", "pipelines.figure_jobs")
-#: the result figures are drawn beside (pipelines.figure_jobs), on both cores while this process
-#: computes the statistics: these in a forked copy of the side process, the others in the side
-#: process itself; about half the drawing CPU each (measured: fig5 and fig4 against fig2, fig6,
-#: fig7 and the real cyclist's)
-BESIDE_FIGURES = ("fig5", "fig4")
-
-
-def _side(args: argparse.Namespace) -> SideJobs:
-    """The process beside the main line (pipelines.side_jobs); inline if main() made none."""
-    if getattr(args, "side", None) is None:
-        args.side = SideJobs(enabled=False)
-    return args.side
-
-
-def _lab_figures(raw: Path, truth: Path, out_dir: Path) -> list[Path]:
-    """The virtual lab's two figures (a side job)."""
-    from pipelines.figures.virtual_lab import lab_vs_real_figure, virtual_lab_figure
-    return virtual_lab_figure(raw, truth, out_dir) + lab_vs_real_figure(truth, out_dir)
-
-
-def _figure(name: str, out_dir: Path, processed: Path) -> list[Path]:
-    """Figure 1 or 3 (a side job)."""
-    from pipelines.figures import paper as figures
-    return figures.FIGURES[name](out_dir, processed)
+RESULTS_CODE = ("pipelines.study.run", "pipelines.figures.results", "pipelines.figures.real_cyclist")
 
 
 def _reused(args: argparse.Namespace, stage: str, record: dict) -> None:
@@ -76,10 +51,6 @@ def _virtual_lab_stage(args: argparse.Namespace) -> Stage:
 def _virtual_lab(args: argparse.Namespace) -> None:
     """Record the cohort if data/raw needs it, and draw the lab's figures; reused when the
     recordings, the truth, the lab's code and the seed are those of the last run."""
-    fig1 = _figure_stage(args, "fig1")
-    if fig1.up_to_date() is None:  # Figure 1 needs nothing recorded: drawn beside from the start
-        fig1.begin()
-        args.pending["fig1"] = _side(args).submit(_figure, "fig1", args.out / "figures", args.processed)
     stage = _virtual_lab_stage(args)
     record = stage.up_to_date()
     if record is not None:
@@ -94,36 +65,14 @@ def _virtual_lab(args: argparse.Namespace) -> None:
         print(f"  {args.raw} already holds recordings: not recording new ones")
     else:
         record_cohort(args.raw, args.truth, seed=args.seed)
-    if any(args.truth.glob("*/*_truth.json")):  # drawn beside, after the real cyclist; see _collect
-        args.deferred.append(("virtual lab", _lab_figures, (args.raw, args.truth, args.out / "figures")))
-    else:
-        stage.done([])
-
-
-def _submit_deferred(args: argparse.Namespace) -> None:
-    """Start the side jobs that wait for a turn (the virtual lab's figures: after the real
-    cyclist, whom the processing waits for)."""
-    for name, fn, fn_args in getattr(args, "deferred", []):
-        args.pending[name] = _side(args).submit(fn, *fn_args)
-    args.deferred = []
-
-
-def _collect(args: argparse.Namespace, name: str) -> None:
-    """Wait for a side job of name "virtual lab", "fig1" or "fig3": print what it printed and
-    wrote, and stamp its stage; a job that raised is reported as it was before it ran beside."""
-    future = args.pending.pop(name, None)
-    if future is None:
-        return
-    try:
-        paths = args.side.result(future)
-    except SideJobError as exc:
-        problem = f"stage {name}: {exc}" if name == "virtual lab" else f"figure {name}: {exc}"
-        args.problems.append(problem)
-        print(f"  {problem.replace(':', ' failed:', 1)}", file=sys.stderr if name == "virtual lab" else sys.stdout)
-        return
-    for path in paths:
-        print(f"  wrote {path}")
-    (_virtual_lab_stage(args) if name == "virtual lab" else _figure_stage(args, name)).done(paths)
+    paths = []
+    if any(args.truth.glob("*/*_truth.json")):
+        from pipelines.figures.virtual_lab import lab_vs_real_figure, virtual_lab_figure
+        figures = args.out / "figures"
+        paths = virtual_lab_figure(args.raw, args.truth, figures) + lab_vs_real_figure(args.truth, figures)
+        for path in paths:
+            print(f"  wrote {path}")
+    stage.done(paths)
 
 
 def _processing_stage(args: argparse.Namespace) -> Stage:
@@ -144,7 +93,6 @@ def _process(args: argparse.Namespace) -> None:
     stage = _processing_stage(args)
     record = stage.up_to_date()
     if record is not None:
-        _submit_deferred(args)
         return _reused(args, "processing", record)
     stage.begin()
     problems_before = len(args.problems)
@@ -158,8 +106,9 @@ def _process(args: argparse.Namespace) -> None:
 
 
 def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Path) -> dict[str, str]:
-    """Processing proper: the cohort here, the real cyclist beside it; then the velocity table of
-    every processed trial. Returns the trials that failed (name: why), the real cyclist's too."""
+    """Processing proper: the cohort here, the real cyclist beside it in a process of its own
+    (it runs OpenSim); then the velocity table of every processed trial. Returns the trials
+    that failed (name: why), the real cyclist's too."""
     import json
     from pipelines.processing.process import main as process
     argv = ["--raw", str(args.raw), "--out", str(args.processed), "--validation", str(validation)]
@@ -168,7 +117,6 @@ def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Pa
     argv += [x for check in args.allow for x in ("--allow", check)]
     argv += ["--rotate-lab"] if args.rotate_lab else []
     real = _start_real_cyclist(args)
-    _submit_deferred(args)
     try:
         if process(argv) != 0:
             args.problems.append("processing: some trials failed (listed above)")
@@ -184,17 +132,12 @@ def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Pa
     return failed | real_failed
 
 
-def _real_cyclist_job(folder: Path, processed: Path) -> tuple[int, dict[str, str]]:
-    """The OpenSim route for one cyclist folder (a side job): (trials processed, failed)."""
-    from pipelines.processing.opensim_cyclist import process_cyclist_folder
-    r = process_cyclist_folder(folder, processed)
-    return len(r.processed), dict(r.failed)
-
-
 def _start_real_cyclist(args: argparse.Namespace):
     """The real cyclist (reference_data/wilkinson-seated-sprint, OpenSim route) beside the cohort,
-    unless --raw already holds a cyclist of that id: (id, folder, side job) or None."""
+    unless --raw already holds a cyclist of that id: (id, folder, Future of its Report) or None."""
     import json
+    from pipelines.processing.process import process_cyclist_folder
+    from pipelines.runtime.own_process import start_in_own_process
     folder = args.real_cyclist
     if folder is None:
         return None
@@ -205,7 +148,7 @@ def _start_real_cyclist(args: argparse.Namespace):
     sid = json.loads(subject.read_text())["id"]
     if (args.raw / sid).is_dir():
         return None
-    return sid, folder, _side(args).submit(_real_cyclist_job, Path(folder), args.processed)
+    return sid, folder, start_in_own_process(process_cyclist_folder, Path(folder), args.processed)
 
 
 def _finish_real_cyclist(args: argparse.Namespace, started) -> dict[str, str]:
@@ -214,9 +157,10 @@ def _finish_real_cyclist(args: argparse.Namespace, started) -> dict[str, str]:
         return {}
     sid, folder, job = started
     try:
-        n, failed = args.side.result(job)
-    except SideJobError as exc:  # as process_subject reports a cyclist's unexpected fault
-        n, failed = 0, {f"{sid} (all trials)": f"{folder}: unexpected {exc}"}
+        report = job.result()
+        n, failed = len(report.processed), dict(report.failed)
+    except Exception as exc:  # noqa: BLE001 - as process_subject reports a cyclist's unexpected fault
+        n, failed = 0, {f"{sid} (all trials)": f"{folder}: unexpected {type(exc).__name__}: {exc}"}
         print(f"FAILED {sid} (all trials): {failed[f'{sid} (all trials)']}", file=sys.stderr)
     print(f"  the real cyclist {sid} ({folder}): {n} trials processed"
           + (f", {len(failed)} failed (above)" if failed else ""))
@@ -232,24 +176,26 @@ def _figure_stage(args: argparse.Namespace, name: str) -> Stage:
 
 
 def _figures(args: argparse.Namespace) -> None:
-    """Figure 1 (the model's curves; started beside by the virtual-lab stage) and Figure 3 (the
-    processed trials; drawn beside the batch, collected after it, as are the virtual lab's
-    figures), each reused when its stamp matches. The rest come from the batch."""
+    """Figure 1 (the model's curves) and Figure 3 (the processed trials), each reused when its
+    stamp matches. The rest come from the batch."""
     fresh = 0
     for name in ("fig1", "fig3"):
         stage = _figure_stage(args, name)
-        if name not in args.pending and stage.up_to_date() is not None:
+        if stage.up_to_date() is not None:
             print(f"  {name} up to date")
             fresh += 1
-        elif name == "fig1":
-            if "fig1" not in args.pending:
-                stage.begin()
-                args.pending["fig1"] = _side(args).submit(_figure, "fig1", args.out / "figures", args.processed)
-            _collect(args, "fig1")
-        else:
-            stage.begin()
-            args.pending["fig3"] = _side(args).submit(_figure, "fig3", args.out / "figures", args.processed)
-            print("  fig3: drawn beside the batch")
+            continue
+        stage.begin()
+        try:
+            from pipelines.figures.paper import FIGURES  # matplotlib: only when drawing
+            paths = FIGURES[name](args.out / "figures", args.processed)
+        except Exception as exc:  # noqa: BLE001 - a figure that fails is reported, the rest go on
+            args.problems.append(f"figure {name}: {type(exc).__name__}: {exc}")
+            print(f"  figure {name} failed: {type(exc).__name__}: {exc}")
+            continue
+        for path in paths:
+            print(f"  wrote {path}")
+        stage.done(paths)
     if fresh == 2:
         args.reused.add("figures")
 
@@ -258,12 +204,8 @@ def _study(args: argparse.Namespace) -> None:
     """The batch (cached per simulation), then statistics and figures 2 and 4-7, reused when
     simulations.csv, the results' time series, the processed trials and their code are unchanged."""
     from pipelines.study.run import run_simulations
-    try:
-        sims, rows, batch, scaling = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only,
-                                                     scheduler=args.scheduler)
-    except BaseException:
-        _collect_beside_batch(args)
-        raise
+    sims, rows, batch, scaling = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only,
+                                                 scheduler=args.scheduler)
     by_id = {r["sim_id"]: r for r in rows}
     print(f"  {len(sims)} simulations: {batch['solved']} solved, "
           f"{batch['cached']} from the cache, {(sims.status != 'optimal').sum()} failed{executor_note(batch)}")
@@ -271,10 +213,7 @@ def _study(args: argparse.Namespace) -> None:
         print(f"  error in {r.sim_id}: {r.message}")
     if (sims.status != "optimal").any():
         args.problems.append(f"simulations: {(sims.status != 'optimal').sum()} failed")
-    try:
-        tables, figures, failed_figures = _study_results(args, sims, rows, by_id)
-    finally:  # the side process may still be drawing them: this process went on meanwhile
-        _collect_beside_batch(args)
+    tables, figures, failed_figures = _study_results(args, sims, rows, by_id)
     if batch["solved"] == 0 and "results" in args.reused:  # nothing solved, nothing redrawn
         args.reused.add("simulations")
     args.study = {"sims": sims, **tables, "batch": batch, "scaling": scaling,
@@ -282,12 +221,6 @@ def _study(args: argparse.Namespace) -> None:
     for name, why in failed_figures.items():
         print(f"  figure {name} failed: {why}")
         args.problems.append(f"figure {name}: {why}")
-
-
-def _collect_beside_batch(args: argparse.Namespace) -> None:
-    """The figures drawn beside the batch (the virtual lab's and Figure 3)."""
-    _collect(args, "virtual lab")
-    _collect(args, "fig3")
 
 
 def _study_results(args: argparse.Namespace, sims, rows: list[dict], by_id: dict) -> tuple[dict, list, dict]:
@@ -305,17 +238,11 @@ def _study_results(args: argparse.Namespace, sims, rows: list[dict], by_id: dict
         args.reused.add("results")
         return pickle.loads(tables_file.read_bytes()), [Path(p) for p in record["figures"]], {}
     stage.begin()
+    from pipelines.figures.results import study_figures
     from pipelines.runtime.atomic import write_atomic
-    from pipelines.figure_jobs import draw_study_figures
-    from pipelines.study.run import STUDY_FIGURES, study_statistics
-    side = _side(args)
-    halves = (BESIDE_FIGURES, tuple(n for n in STUDY_FIGURES if n not in BESIDE_FIGURES)) if side.enabled else None
-    beside = side.submit(draw_study_figures, sims, by_id, args.processed, args.out, halves)
+    from pipelines.study.run import study_statistics
     tables = study_statistics(sims, args.out)
-    try:
-        figures, failed = side.result(beside)
-    except SideJobError as exc:  # the side process itself failed: every figure is missing
-        figures, failed = [], {n: str(exc) for n in STUDY_FIGURES}
+    figures, failed = study_figures(sims, by_id, args.processed, args.out)
     if not failed:  # a figure that failed is tried again next time
         write_atomic(tables_file, lambda p: p.write_bytes(pickle.dumps(tables)))
         stage.done([args.out / "tables", tables_file, *figures], {"figures": [str(p) for p in figures]})
@@ -323,11 +250,9 @@ def _study_results(args: argparse.Namespace, sims, rows: list[dict], by_id: dict
 
 
 def _benchmark(args: argparse.Namespace) -> None:
-    """bench/simulation.py in a process of its own: this one may hold OpenSim (the OpenSim route),
-    whose libcasadi keeps casadi and so the compiled route out (model.solver.compiled_route_error)."""
+    """bench/simulation.py, a script of its own (it times a warm process)."""
     import importlib.util
     import subprocess
-    from model.solver import without_foreign_casadi
     if (args.processed / "C01" / "C01_100rpm_13Nm.csv").is_file():
         bench = REPOSITORY / "bench" / "simulation.py"
         argv = ["--processed", str(args.processed), "--out", str(args.out / "results" / "bench_simulation.csv")]
@@ -338,27 +263,14 @@ def _benchmark(args: argparse.Namespace) -> None:
             args.reused.add("benchmark")
             print(f"  {argv[-1]} is current (same code and trials): not measured again")
             return
-        subprocess.run([sys.executable, str(bench), *argv, "--if-stale"],
-                       check=True, env=without_foreign_casadi())
+        subprocess.run([sys.executable, str(bench), *argv, "--if-stale"], check=True)
 
 
 def _check_setup() -> int:
-    """The solver chain, with the compiled route checked in a child process: this process runs
-    the OpenSim route (processing), and OpenSim and casadi cannot share one process."""
-    import subprocess
-    from model.solver import default_route, without_foreign_casadi
-    from pipelines.runtime.check_setup import checked_routes, main as check_setup
-    routes = {"reference"} | ({"compiled"} if default_route() == "compiled" else set())
-    if checked_routes(routes) == routes:  # milliseconds: nothing the checks depend on changed
-        print(f"solver chain OK ({', '.join(sorted(routes))} route: as last checked, nothing it "
-              "depends on has changed)")
-        return 0
-    if "compiled" in routes:
-        rc = subprocess.run([sys.executable, "-m", "pipelines.runtime.check_setup", "--route", "compiled"],
-                            env=without_foreign_casadi()).returncode
-        if rc:
-            return rc
-    return check_setup(["--route", "reference"])
+    """The solver chain (pipelines.runtime.check_setup), in milliseconds when nothing it
+    depends on changed since it last passed."""
+    from pipelines.runtime.check_setup import main as check_setup
+    return check_setup(["--if-stale"])
 
 
 STAGES: list[StageFn] = [("virtual lab", _virtual_lab), ("processing", _process),
@@ -408,11 +320,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.real_cyclist = None if str(args.real_cyclist).lower() == "none" else args.real_cyclist
     if _check_setup() != 0:
         return 1
-    args.problems, args.study, args.reused, args.pending, args.deferred = [], None, set(), {}, []
-    # work independent of the main line runs beside it on another core (not with --jobs 1)
-    args.side = SideJobs(enabled=(args.jobs or os.cpu_count() or 1) > 1)
+    args.problems, args.study, args.reused = [], None, set()
     timings: list[tuple[str, float]] = []
-    interrupted = False
     try:
         for name, run in STAGES + ([BENCHMARK_STAGE] if args.benchmark else []):
             print(f"[{name}]")
@@ -425,9 +334,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.problems.append(f"stage {name}: {type(exc).__name__}: {exc}")
                 print(f"  stage {name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             timings.append((name, time.perf_counter() - t0))
-        _submit_deferred(args)
-        for name in list(args.pending):  # side jobs whose stage did not collect them (it failed)
-            _collect(args, name)
         if args.study is not None:
             from pipelines.report.write import write_report
             try:
@@ -437,12 +343,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             except Exception as exc:  # noqa: BLE001
                 args.problems.append(f"report: {type(exc).__name__}: {exc}")
     except KeyboardInterrupt:
-        interrupted = True
         print("\ninterrupted: stopped the batch; finished simulations stay cached, nothing of "
               "the interrupted ones was kept", file=sys.stderr)
         return 130
-    finally:
-        args.side.close(interrupted)
     print("\ntime per stage:")
     for name, seconds in timings:
         print(f"  {name:<14s} {seconds:8.2f} s" + ("  (up to date)" if name in args.reused else ""))

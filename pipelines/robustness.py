@@ -1,7 +1,58 @@
-"""`python -m pipelines.robustness`: the robustness sweeps (pipelines.study.robustness)."""
-import sys
+"""`python -m pipelines.robustness`: the robustness sweeps (pipelines.study.robustness), their
+table and figure (paper/results/robustness.csv, paper/figures/robustness.png)."""
+from __future__ import annotations
 
-from pipelines.study.robustness import main
+import argparse
+import sys
+from pathlib import Path
+
+from pipelines.figures.results import robustness_figure
+from pipelines.runtime.executor import add_scheduler_option
+from pipelines.study.robustness import __doc__ as ROBUSTNESS_DOC, all_factors, run_robustness
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pipelines.robustness", description=ROBUSTNESS_DOC,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--processed", type=Path, default=Path("data/processed"))
+    ap.add_argument("--out", type=Path, default=Path("paper"))
+    ap.add_argument("--cache", type=Path, default=Path("data/simulations/cache"), help="the study's cache")
+    ap.add_argument("--inputs", type=Path, default=Path("data/robustness_inputs"),
+                    help="where the input variants are recorded and processed")
+    ap.add_argument("--jobs", type=int, default=None, help="workers (default: all cores)")
+    add_scheduler_option(ap)
+    ap.add_argument("--factors", nargs="*", default=None, help="a subset of the sweeps (default all)")
+    ap.add_argument("--quick", action="store_true",
+                    help="a reduced sweep for testing: two values of one factor, one cyclist, one condition")
+    args = ap.parse_args(argv)
+    if not any(args.processed.glob("*/*.csv")):
+        print(f"error: {args.processed} holds no processed trials; run `python -m pipelines.reproduce` "
+              "(or pipelines.processing.process) first", file=sys.stderr)
+        return 2
+    known = all_factors()
+    bad = [f for f in args.factors or [] if f not in known]
+    if bad:
+        print(f"error: unknown factor(s) {', '.join(bad)}; known: {', '.join(known)}", file=sys.stderr)
+        return 2
+    try:
+        res = run_robustness(args.processed, args.out, args.cache, args.inputs, args.factors, args.jobs,
+                             args.scheduler, args.quick)
+    except KeyboardInterrupt:
+        print("interrupted: finished simulations stay cached", file=sys.stderr)
+        return 130
+    except ConnectionError as exc:  # pipelines.runtime.executor.SchedulerUnreachable: --scheduler is wrong
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    res["paths"] += robustness_figure(res["all_rows"], args.out / "figures")
+    for n in res["runs"]["notes"]:
+        print(f"note: {n}")
+    for p in res["paths"]:
+        print(f"wrote {p}")
+    t = res["table"]
+    print(f"robustness: {len(t)} rows, {(t.status != 'optimal').sum()} not solved; wall time "
+          f"{res['runs']['wall_s']:.1f} s on {res['runs']['workers']} workers")
+    return 1 if res["runs"]["failed_sweeps"] else 0
+
 
 if __name__ == "__main__":
     sys.exit(main())

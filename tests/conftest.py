@@ -62,6 +62,23 @@ def virtual_lab(tmp_path_factory):
     return root, report
 
 
+@pytest.fixture(scope="session")
+def in_opensim():
+    """in_opensim(fn, *args): fn(*args) in a process of its own that may import OpenSim (its
+    bundled libcasadi clashes with casadi's, which this process loads: the compiled route).
+    One spawned interpreter for the whole session; fn must be importable (a module-level
+    function). Skips where the opensim extra is not installed."""
+    import importlib.util
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    if importlib.util.find_spec("opensim") is None:
+        pytest.skip("the opensim extra is not installed here")
+    from pipelines.runtime.own_process import _mark  # work there that asks for a process of its own runs there
+    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_mark)
+    yield lambda fn, *args: pool.submit(fn, *args).result()
+    pool.shutdown()
+
+
 # --- The repository stands alone -----------------------------------------------------------------
 # Every file the project opens while the tests run (in this process and in forked workers) is
 # checked: a path beside the repository (for example the shared folder that a developer's checkout has

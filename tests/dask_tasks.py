@@ -1,5 +1,5 @@
-"""Task functions for tests/test_dask.py and tests/test_batch.py, in a module of their own: Dask workers (and the worker
-processes of pipelines.runtime.executor) receive functions by reference and must be able to import them,
+"""Task functions for tests/test_dask.py and tests/test_batch.py, in a module of their own: Dask workers receive
+functions by reference and must be able to import them,
 which a function defined inside a test is not."""
 from __future__ import annotations
 
@@ -25,12 +25,11 @@ def square_or_die(x: int, flag_dir: str) -> int:
 
 def run_job_noting_environment(job, processed, key):
     """pipelines.study.batch.run_job, with what the worker process saw recorded in the result's
-    metadata: its LD_LIBRARY_PATH, process id and where `pipelines` was imported from."""
+    metadata: its process id and where `pipelines` was imported from."""
     import pipelines
     from pipelines.study.batch import run_job
     result, extra = run_job(job, processed, key)
-    return result, extra | {"worker_ld_library_path": os.environ.get("LD_LIBRARY_PATH", ""),
-                            "worker_pid": os.getpid(), "worker_pipelines": pipelines.__file__}
+    return result, extra | {"worker_pid": os.getpid(), "worker_pipelines": pipelines.__file__}
 
 
 # --- two runs racing to write one key (test_two_runs_writing_one_key_leave_a_whole_pair) ---------

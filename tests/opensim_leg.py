@@ -109,3 +109,27 @@ def opensim_spindle(leg: Leg, q: np.ndarray) -> np.ndarray:
         p = model.getBodySet().get("foot").findStationLocationInGround(state, osim.Vec3(*leg.spindle))
         out.append([p.get(0), p.get(1), p.get(2)])
     return np.array(out)
+
+
+def opensim_passive_force_multiplier(lengths: list[float]) -> list[float]:
+    """OpenSim 4's DeGrooteFregly2016Muscle passive force-length curve at normalised lengths."""
+    import opensim as osim
+    m = osim.DeGrooteFregly2016Muscle()
+    return [m.calcPassiveForceMultiplier(float(l)) for l in lengths]
+
+
+def opensim_muscle_lengths(model_file: str, muscle: str, coords: list[str],
+                           points: list[list[float]]) -> list[float]:
+    """OpenSim's length of `muscle` in the model at each point (values of `coords`, rad; the
+    last coordinate set enforces the constraints, so the knee's patella follows)."""
+    import opensim as osim
+    model = osim.Model(model_file)
+    state = model.initSystem()
+    cs = model.getCoordinateSet()
+    out = []
+    for values in points:
+        for i, (c, v) in enumerate(zip(coords, values)):
+            cs.get(c).setValue(state, float(v), i == len(coords) - 1)
+        model.realizePosition(state)
+        out.append(model.getMuscles().get(muscle).getLength(state))
+    return out

@@ -127,20 +127,6 @@ def test_reduced_reproduction_end_to_end(lab, tmp_path):
 
 # --- execution: dead workers and Ctrl-C ----------------------------------------------------------
 
-def test_a_killed_worker_fails_only_its_own_task_which_is_retried(tmp_path):
-    from dask_tasks import square_or_die  # kills its worker: always for x < 0, once for x == 13
-    from pipelines.runtime.executor import ProcessExecutor
-    tasks = {f"t{x}": (x, str(tmp_path)) for x in (1, 13, 2, -1, 3, 7, 4)}
-    with ProcessExecutor(2) as ex:
-        out = {o.key: o for o in ex.run(square_or_die, tasks)}
-    assert set(out) == set(tasks)
-    for x in (1, 2, 3, 4):
-        assert out[f"t{x}"].value == x * x and out[f"t{x}"].attempts == 1
-    assert out["t13"].value == 169 and out["t13"].attempts == 2          # killed once, retried
-    assert "SIGKILL" in out["t-1"].crashed and out["t-1"].attempts == 2  # killed every time
-    assert out["t7"].error.startswith("RuntimeError: seven is not allowed") and out["t7"].attempts == 1
-
-
 def _kill_first_try(job, processed, key):
     """batch.run_job, but the worker running job "victim" is killed on its first try (the flag
     file lives beside the processed trials: workers are fresh processes, not forks, so they see
@@ -218,7 +204,7 @@ if __name__ == "__main__":  # workers import this file (fresh processes): run th
 '''
 
 
-@pytest.mark.parametrize("executor", ["dask", "processes"])
+@pytest.mark.parametrize("executor", ["dask"])
 def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp_path, executor):
     import os
     import signal
@@ -303,22 +289,6 @@ def test_a_solver_failure_is_retried_and_an_error_is_not(lab, tmp_path, monkeypa
     assert r.status == "error" and calls == [0]
     assert r.message == "ZeroDivisionError: a bug while building the problem"
     assert "Traceback" in r.traceback and "in raising" in r.traceback
-
-
-def test_a_structure_prepared_beside_a_job_is_compiled_and_never_cached_as_a_result(lab, tmp_path):
-    """run_batch(prepare=...): beside the job, a worker makes the metabolic cost's compiled
-    solver (model.casadi_route saves it for the others); the batch reports only its jobs."""
-    job = Job("act", "isometric", "C01_isometric", "slow-fast", "act")
-    meta = Job("meta", "isometric", "C01_isometric", "slow-fast", "meta")
-    rows, st = run_batch(lab / "processed", tmp_path / "cache", [job], workers=2, progress=False,
-                         scheduler="processes", prepare=[meta])
-    assert [r["sim_id"] for r in rows] == ["act"] and rows[0]["status"] == "optimal"
-    assert st["solved"] == 1 and st["outcomes"] == {"solved": 1} and list(st["prepared"]) == ["meta"]
-    assert len(list((tmp_path / "cache").glob("*.json"))) == 1
-    # nothing to solve, nothing prepared
-    _, st2 = run_batch(lab / "processed", tmp_path / "cache", [job], workers=2, progress=False,
-                       scheduler="processes", prepare=[meta])
-    assert st2["solved"] == 0 and st2["cached"] == 1 and st2["prepared"] == {}
 
 
 def test_two_batches_report_as_one():

@@ -1,13 +1,7 @@
 """The compiled route (Pyomo -> CasADi -> Ipopt) against the reference route (cyipopt), one
-model reused across trials by new Param values, the solver cache, and failures.
-
-CasADi cannot load in a process that imported opensim first (OpenSim bundles its own libcasadi
-under the same soname), as the whole suite's collection does; there these tests are skipped and
-`test_the_compiled_route_tests_pass_in_a_fresh_process` runs this file in a fresh interpreter."""
-import subprocess
-import sys
-from pathlib import Path
-
+model reused across trials by new Param values, the solver cache, what an edited model reports,
+and failures. CasADi must load in the tests' process: nothing in it imports OpenSim (the tests
+that need OpenSim run it in a process of its own: the `in_opensim` fixture)."""
 import numpy as np
 import pytest
 
@@ -31,10 +25,7 @@ def processed(tmp_path_factory):
 @pytest.fixture(autouse=True)
 def private_solver_cache(request, tmp_path, monkeypatch):
     from model.solver import compiled_route_error
-    if request.node.name == "test_the_compiled_route_tests_pass_in_a_fresh_process":
-        return
-    if compiled_route_error():
-        pytest.skip(f"casadi cannot load here ({compiled_route_error()}): run in a fresh process")
+    assert compiled_route_error() is None, f"casadi does not load in the tests' process: {compiled_route_error()}"
     monkeypatch.setattr("model.casadi_route.COMPILED_DIR", tmp_path / "compiled")
     import model.casadi_route as R
     monkeypatch.setattr(R.compile_model, "__defaults__", (None, tmp_path / "compiled"))
@@ -198,25 +189,6 @@ def test_the_ankle_reserve_is_switched_on_and_off_in_one_model(processed):
     assert abs(again.objective - plain.objective) < 1e-9 * abs(plain.objective)
     assert helped.objective < plain.objective  # a free actuator can only lower the cost
     assert len(m._compiled) == 1
-
-
-def test_the_compiled_route_tests_pass_in_a_fresh_process():
-    import os
-    from model.solver import compiled_route_error, without_foreign_casadi
-    if compiled_route_error() is None:
-        pytest.skip("the compiled route loads in this process: the tests above ran here")
-    if os.environ.get("OCP_ROUTE_TESTS_CHILD"):
-        pytest.fail(f"the compiled route does not load in a fresh process: {compiled_route_error()}")
-    env = {**without_foreign_casadi(), "OCP_ROUTE_TESTS_CHILD": "1"}
-    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", __file__],
-                          capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1], env=env)
-    assert proc.returncode == 0, proc.stdout[-3000:]
-    import re
-    last = proc.stdout.strip().splitlines()[-1]
-    passed = int(re.search(r"(\d+) passed", last).group(1))
-    skipped = int(m.group(1)) if (m := re.search(r"(\d+) skipped", last)) else 0
-    # all but this test ran there (this one skips where the compiled route loads)
-    assert "failed" not in last and "error" not in last and skipped == 1 and passed >= 10, last
 
 
 # --- One model, one truth: what is reported is the solved model's own expressions -----------

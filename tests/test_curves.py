@@ -76,11 +76,11 @@ def test_passive_force_length_at_published_points():
     assert np.all(np.diff(passive_force_length(l)) > 0)
 
 
-def test_passive_force_length_against_opensim():
-    osim = pytest.importorskip("opensim", reason="the opensim extra is not installed here")
-    m = osim.DeGrooteFregly2016Muscle()
-    for l in np.linspace(0.3, 1.7, 15):
-        assert passive_force_length(l) == pytest.approx(m.calcPassiveForceMultiplier(float(l)), rel=1e-9)
+def test_passive_force_length_against_opensim(in_opensim):
+    from opensim_leg import opensim_passive_force_multiplier
+    lengths = [float(l) for l in np.linspace(0.3, 1.7, 15)]
+    for l, theirs in zip(lengths, in_opensim(opensim_passive_force_multiplier, lengths)):
+        assert passive_force_length(l) == pytest.approx(theirs, rel=1e-9)
 
 
 @pytest.mark.parametrize("mtu", [GASMED, TIBANT], ids=lambda m: m.name)

@@ -1,6 +1,7 @@
-"""The batch on Dask (pipelines.runtime.executor.DaskExecutor): the same results as worker processes of our
-own, on a LocalCluster and on an existing cluster reached with --scheduler; dead workers retried
-or reported; errors with their tracebacks; and a cache that two runs can write at once."""
+"""The batch on Dask (pipelines.runtime.executor.DaskExecutor): the same results as the same jobs
+solved in this process, on a LocalCluster and on an existing cluster reached with --scheduler;
+dead workers retried or reported; errors with their tracebacks; and a cache that two runs can
+write at once."""
 import json
 import os
 import signal
@@ -38,7 +39,7 @@ def study_settings(lab, tmp_path_factory):
     study run through --scheduler can be compared with the batches below."""
     from pipelines.runtime.executor import make_executor
     from pipelines.study.run import scaled_study_settings
-    with make_executor(1, "processes") as ex:
+    with make_executor(1) as ex:
         settings, _ = scaled_study_settings(lab / "processed", tmp_path_factory.mktemp("cache_rule"),
                                             progress=False, executor=ex)
     return settings
@@ -46,15 +47,19 @@ def study_settings(lab, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def by_processes(lab, study_settings, tmp_path_factory):
-    """The reduced batch on worker processes of our own (today's executor): the reference."""
-    settings = study_settings
-    jobs = select(study_jobs(lab / "processed", sensitivity=False, settings=settings), REDUCED)
-    t0 = time.perf_counter()
-    rows, stats = run_batch(lab / "processed", tmp_path_factory.mktemp("cache_processes"), jobs, workers=2,
-                            progress=False, scheduler="processes")
-    assert stats["executor"] == "ProcessExecutor" and len(rows) == 2
-    print(f"processes: {time.perf_counter() - t0:.2f} s")
-    return {r["sim_id"]: r for r in rows}
+    """The reduced batch solved in this process, one job after another (batch.run_job, as a
+    worker runs it): the reference."""
+    from pipelines.study.simulate import write_result
+    out = tmp_path_factory.mktemp("in_this_process")
+    jobs = select(study_jobs(lab / "processed", sensitivity=False, settings=study_settings), REDUCED)
+    reference = {}
+    for j in jobs:
+        result, _ = batch.run_job(j, lab / "processed", j.sim_id)
+        write_result(result, out, j.sim_id)
+        reference[j.sim_id] = {"status": result.status, "objective": result.objective,
+                               "series_file": str(out / f"{j.sim_id}.csv")}
+    assert len(reference) == 2
+    return reference
 
 
 def _same_results(rows: dict, reference: dict) -> None:
@@ -67,14 +72,9 @@ def _same_results(rows: dict, reference: dict) -> None:
         assert abs(a.to_numpy() - b.to_numpy()).max() < 1e-9, sim_id
 
 
-def test_a_local_cluster_gives_the_results_of_worker_processes(lab, study_settings, by_processes, tmp_path,
-                                                               monkeypatch):
-    # the parent's LD_LIBRARY_PATH lists a folder with a libcasadi (as after `import opensim`):
-    # the workers must start without it, and import `pipelines` from this checkout
-    foreign = tmp_path / "opensim-libs"
-    foreign.mkdir()
-    (foreign / "libcasadi.so.3.7").write_text("")
-    monkeypatch.setenv("LD_LIBRARY_PATH", f"{foreign}{os.pathsep}/opt/elsewhere/lib")
+def test_a_local_cluster_gives_the_results_of_this_process(lab, study_settings, by_processes, tmp_path,
+                                                          monkeypatch):
+    # the workers import `pipelines` from this checkout
     from dask_tasks import run_job_noting_environment
     monkeypatch.setattr(batch, "run_job", run_job_noting_environment)
     jobs = select(study_jobs(lab / "processed", sensitivity=False, settings=study_settings), REDUCED)
@@ -89,7 +89,6 @@ def test_a_local_cluster_gives_the_results_of_worker_processes(lab, study_settin
     _same_results(by, by_processes)
     for r in rows:
         assert r["worker_pid"] != os.getpid()
-        assert r["worker_ld_library_path"] == "/opt/elsewhere/lib"
         assert Path(r["worker_pipelines"]).resolve().is_relative_to(REPO)
         assert r["worker_attempts"] == 1
 

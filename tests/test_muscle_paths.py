@@ -41,40 +41,50 @@ def test_what_ipopt_sees_equals_the_numpy_path():
     assert -d1 == pytest.approx(g.moment_arm("ankle_dorsiflexion", {"knee_flexion": 1.2, "ankle_dorsiflexion": 0.1}), rel=1e-9)
 
 
-def test_fit_errors_measured_afresh_against_opensim():
+def _with_perturbations(values: list[float], h: float) -> list[list[float]]:
+    """The point, then for each coordinate the point moved by +h and by -h."""
+    points = [list(values)]
+    for j in range(len(values)):
+        up, down = list(values), list(values)
+        up[j] += h
+        down[j] -= h
+        points += [up, down]
+    return points
+
+
+def _opensim_errors(in_opensim, muscle, coords, names, samples, h):
+    """(largest |length error|, largest |moment-arm error|) of the fitted path against OpenSim
+    at the sample points (moment arm -dL/dq by central differences of h in OpenSim)."""
+    from opensim_leg import opensim_muscle_lengths
+    from pipelines.refit.muscle_paths import REFERENCE_MODEL
+    points = [pt for values in samples for pt in _with_perturbations(values, h)]
+    lengths = in_opensim(opensim_muscle_lengths, str(REFERENCE_MODEL), muscle, list(coords), points)
+    per = 1 + 2 * len(names)
+    p = PATHS[muscle]
+    e_len = e_arm = 0.0
+    for k, values in enumerate(samples):
+        L = lengths[k * per:(k + 1) * per]
+        q = dict(zip(names, values))
+        e_len = max(e_len, abs(float(p.length(q)) - L[0]))
+        for j, n in enumerate(names):
+            r = -(L[1 + 2 * j] - L[2 + 2 * j]) / (2 * h)
+            e_arm = max(e_arm, abs(float(p.moment_arm(n, q)) - r))
+    return e_len, e_arm
+
+
+def test_fit_errors_measured_afresh_against_opensim(in_opensim):
     """The fitted paths against OpenSim's own lengths at 60 fresh random points of the fitted
     range (not the fit's grids): largest length and moment-arm (-dL/dq, central differences of
     1e-3 rad, as OpenSim's path wrapping allows) errors below the millimetre the pipeline needs,
     and the errors the fit recorded in muscle_paths.json are of the same size (not optimistic)."""
-    osim = pytest.importorskip("opensim", reason="the opensim extra is not installed here")
-    from pipelines.refit.muscle_paths import MUSCLES, REFERENCE_MODEL
-    model = osim.Model(str(REFERENCE_MODEL))
-    state = model.initSystem()
-    cs = model.getCoordinateSet()
+    from pipelines.refit.muscle_paths import MUSCLES
     recorded = json.loads(DATA_FILE.read_text())
     lo_hi = recorded["range_rad"]
     rng = np.random.default_rng(2024)
     h = 1e-3
-
-    def length(muscle, coords, values):
-        for i, (c, v) in enumerate(zip(coords, values)):
-            cs.get(c).setValue(state, float(v), i == len(coords) - 1)  # the knee's patella follows
-        model.realizePosition(state)
-        return model.getMuscles().get(muscle).getLength(state)
-
     for muscle, (coords, names) in MUSCLES.items():
-        p = PATHS[muscle]
-        e_len = e_arm = 0.0
-        for _ in range(60):
-            values = [rng.uniform(lo_hi[c][0] + h, lo_hi[c][1] - h) for c in coords]
-            q = dict(zip(names, values))
-            e_len = max(e_len, abs(float(p.length(q)) - length(muscle, coords, values)))
-            for j, n in enumerate(names):
-                up, down = list(values), list(values)
-                up[j] += h
-                down[j] -= h
-                r = -(length(muscle, coords, up) - length(muscle, coords, down)) / (2 * h)
-                e_arm = max(e_arm, abs(float(p.moment_arm(n, q)) - r))
+        samples = [[rng.uniform(lo_hi[c][0] + h, lo_hi[c][1] - h) for c in coords] for _ in range(60)]
+        e_len, e_arm = _opensim_errors(in_opensim, muscle, coords, names, samples, h)
         rec = recorded["paths"][muscle]
         print(f"{muscle}: measured max error length {e_len * 1e3:.3f} mm, moment arm {e_arm * 1e3:.3f} mm; "
               f"recorded {rec['max_length_error_m'] * 1e3:.3f}, {rec['max_moment_arm_error_m'] * 1e3:.3f} mm")
@@ -82,29 +92,9 @@ def test_fit_errors_measured_afresh_against_opensim():
         assert e_len < 2 * rec["max_length_error_m"] + 1e-5 and e_arm < 2 * rec["max_moment_arm_error_m"] + 1e-5
 
 
-def test_against_opensim_directly():
-    osim = pytest.importorskip("opensim", reason="the opensim extra is not installed here")
-    from pipelines.refit.muscle_paths import MUSCLES, REFERENCE_MODEL
-    model = osim.Model(str(REFERENCE_MODEL))
-    state = model.initSystem()
-    cs = model.getCoordinateSet()
-    h = 1e-3
-
-    def length(muscle, coords, values):
-        for i, (c, v) in enumerate(zip(coords, values)):
-            cs.get(c).setValue(state, float(v), i == len(coords) - 1)
-        model.realizePosition(state)
-        return model.getMuscles().get(muscle).getLength(state)
-
+def test_against_opensim_directly(in_opensim):
+    from pipelines.refit.muscle_paths import MUSCLES
     for muscle, (coords, names) in MUSCLES.items():
-        p = PATHS[muscle]
-        for k in range(12):
-            values = [Q[n][k] for n in names]
-            q = dict(zip(names, values))
-            assert float(p.length(q)) == pytest.approx(length(muscle, coords, values), abs=1e-3)
-            for j, n in enumerate(names):
-                up, down = list(values), list(values)
-                up[j] += h
-                down[j] -= h
-                r = -(length(muscle, coords, up) - length(muscle, coords, down)) / (2 * h)
-                assert float(p.moment_arm(n, q)) == pytest.approx(r, abs=1e-3)
+        samples = [[Q[n][k] for n in names] for k in range(12)]
+        e_len, e_arm = _opensim_errors(in_opensim, muscle, coords, names, samples, 1e-3)
+        assert e_len < 1e-3 and e_arm < 1e-3, muscle

@@ -2,17 +2,14 @@
 import numpy as np
 import pytest
 
-osim = pytest.importorskip("opensim", reason="the opensim extra is not installed here, so the "
-                           "comparison with OpenSim's inverse dynamics cannot run")
-
-from model.leg import forward_kinematics  # noqa: E402
-from pipelines.recordings.markersets import load_marker_set  # noqa: E402
-from opensim_leg import opensim_inverse_dynamics, opensim_spindle  # noqa: E402
-from pipelines.processing.calibration import calibrate  # noqa: E402
-from pipelines.processing.trial import FORCE_CHANNELS, clean_markers, process_recording  # noqa: E402
-from pipelines.recordings import read_recording, validate  # noqa: E402
-from pipelines.recordings.subject import read_subject  # noqa: E402
-from pipelines.virtual_lab.record import record_cohort  # noqa: E402
+from model.leg import forward_kinematics
+from opensim_leg import opensim_inverse_dynamics, opensim_spindle
+from pipelines.processing.calibration import calibrate
+from pipelines.processing.trial import FORCE_CHANNELS, clean_markers, process_recording
+from pipelines.recordings import read_recording, validate
+from pipelines.recordings.markersets import load_marker_set
+from pipelines.recordings.subject import read_subject
+from pipelines.virtual_lab.record import record_cohort
 
 
 @pytest.fixture(scope="module")
@@ -28,17 +25,17 @@ def trial(tmp_path_factory):
     return model, process_recording(rec, model, ms, rec.path)
 
 
-def test_same_kinematics_in_opensim(trial):
+def test_same_kinematics_in_opensim(trial, in_opensim):
     model, tk = trial
     k = slice(0, 200, 20)
-    np.testing.assert_allclose(opensim_spindle(model.leg, tk.q[k]),
+    np.testing.assert_allclose(in_opensim(opensim_spindle, model.leg, tk.q[k]),
                                forward_kinematics(tk.q[k], model.leg).spindle, atol=1e-9)
 
 
-def test_knee_and_ankle_torques_match_opensim(trial):
+def test_knee_and_ankle_torques_match_opensim(trial, in_opensim):
     model, tk = trial
     k = slice(20, 120)  # a second of pedalling
-    ref = opensim_inverse_dynamics(model.leg, tk.time, tk.q, tk.qd, tk.qdd, tk.force_on_foot)
+    ref = in_opensim(opensim_inverse_dynamics, model.leg, tk.time, tk.q, tk.qd, tk.qdd, tk.force_on_foot)
     for j, name in ((6, "knee_flexion"), (7, "ankle_dorsiflexion")):
         ours, theirs = tk.Q[k, j], ref[name][k]
         err = np.max(np.abs(ours - theirs))

@@ -11,16 +11,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-osim = pytest.importorskip("opensim", reason="the opensim extra is not installed here")
+from pipelines.processing.opensim_route import (choose_steady_cycle, id_agreement,
+                                                measured_condition, opensim_id_tool)
+from pipelines.processing.trial import TrialError
+from pipelines.recordings import RecordingError
+from pipelines.recordings.opensim_files import read_storage, write_storage
+from pipelines.recordings.reference_data import real_cyclist_dir
+from pipelines.recordings.subject import read_subject
 
-from pipelines.processing.opensim_route import (choose_steady_cycle, id_agreement,  # noqa: E402
-                                                measured_condition, opensim_id_tool,
-                                                process_opensim_trial)
-from pipelines.processing.trial import TrialError  # noqa: E402
-from pipelines.recordings import RecordingError  # noqa: E402
-from pipelines.recordings.opensim_files import read_storage, write_storage  # noqa: E402
-from pipelines.recordings.subject import read_subject  # noqa: E402
-from pipelines.recordings.reference_data import real_cyclist_dir  # noqa: E402
+# OpenSim runs in a process of its own (the in_opensim fixture): this one solves with casadi
 
 REAL = real_cyclist_dir()
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,12 +46,17 @@ def _folder(tmp: Path, window=WINDOW_S) -> Path:
     return d
 
 
+def process_first_trial(subject_file: Path):
+    """The OpenSim route on the subject file's first trial (in the OpenSim process)."""
+    from pipelines.processing.opensim_route import process_opensim_trial
+    s = read_subject(subject_file)
+    return process_opensim_trial(s, s.pedalling[0])
+
+
 @pytest.fixture(scope="module")
-def route(tmp_path_factory):
+def route(tmp_path_factory, in_opensim):
     d = _folder(tmp_path_factory.mktemp("route"))
-    s = read_subject(d / "W01_subject.json")
-    r = process_opensim_trial(s, s.pedalling[0])
-    return s, r
+    return read_subject(d / "W01_subject.json"), in_opensim(process_first_trial, d / "W01_subject.json")
 
 
 def test_subject_file_in_the_issues_form():
@@ -80,14 +84,14 @@ def test_route_onto_the_leg(route):
     assert abs(r.info["path_rmse_vs_scaled_model_m"]["gasmed_r"]) < 0.005
 
 
-def test_inverse_dynamics_against_opensims_tool(route):
+def test_inverse_dynamics_against_opensims_tool(route, in_opensim):
     """Tolerance reached on the shared recording: the project's leg (hinge knee and ankle about
     the thigh's z, one rigid foot, the pedal force at one point of the foot) against the full
     scaled model (walker knee, oblique ankle axis, subtalar, the moving point of application):
     ankle RMSE about 5 N m of a 80 N m range (r^2 0.97), knee about 6 N m of 180 (r^2 0.996)."""
     s, r = route
     _, bounds = choose_steady_cycle(r, "test")
-    a = id_agreement(r, opensim_id_tool(r, s, s.pedalling[0], bounds))
+    a = id_agreement(r, in_opensim(opensim_id_tool, r, s, s.pedalling[0], bounds))
     print(a)
     assert a["ankle_dorsiflexion_rmse_nm"] < 8.0 and a["ankle_dorsiflexion_r2"] > 0.95
     assert a["knee_flexion_rmse_nm"] < 10.0 and a["knee_flexion_r2"] > 0.98
@@ -100,46 +104,45 @@ def _subject(d: Path, **trial) -> Path:
     return p
 
 
-def _run(p: Path):
-    s = read_subject(p)
-    return process_opensim_trial(s, s.pedalling[0])
+def _run(in_opensim, p: Path):
+    return in_opensim(process_first_trial, p)
 
 
-def test_missing_loads_file(tmp_path):
+def test_missing_loads_file(tmp_path, in_opensim):
     d = _folder(tmp_path)
     (d / LOADS).unlink()
     with pytest.raises(RecordingError, match=rf"{LOADS}: file not found\. check 'loads'"):
-        _run(d / "W01_subject.json")
+        _run(in_opensim, d / "W01_subject.json")
 
 
-def test_times_that_do_not_match(tmp_path):
+def test_times_that_do_not_match(tmp_path, in_opensim):
     d = _folder(tmp_path)
     _cut(REAL / LOADS, d / LOADS, (3.5, 5.2))
     with pytest.raises(RecordingError, match=rf"{LOADS}: its times .* do not cover those of {IK}.*export "
                                              "the loads of the same trial"):
-        _run(d / "W01_subject.json")
+        _run(in_opensim, d / "W01_subject.json")
 
 
-def test_model_without_gasmed(tmp_path):
+def test_model_without_gasmed(tmp_path, in_opensim):
     d = _folder(tmp_path)
     text = (d / MODEL).read_text().replace('name="gasmed_r"', 'name="gasmed_renamed"')
     (d / "other.osim").write_text(text)
     with pytest.raises(RecordingError, match=r"other\.osim: the model has no muscle gasmed_r.*scale a model"):
-        _run(_subject(d, model="other.osim"))
+        _run(in_opensim, _subject(d, model="other.osim"))
 
 
-def test_mot_in_radians(tmp_path):
+def test_mot_in_radians(tmp_path, in_opensim):
     d = _folder(tmp_path)
     p = d / IK
     p.write_text(p.read_text().replace("inDegrees=yes", "inDegrees=no"))
     with pytest.raises(RecordingError, match=rf"{IK}: the header says inDegrees=no.*in degrees \(inDegrees=yes\)"):
-        _run(d / "W01_subject.json")
+        _run(in_opensim, d / "W01_subject.json")
 
 
-def test_crank_that_does_not_turn(tmp_path):
+def test_crank_that_does_not_turn(tmp_path, in_opensim):
     d = _folder(tmp_path, window=(0.005, 1.0))   # the sprint's start: the cyclist still at rest
     with pytest.raises(TrialError, match=rf"{LOADS}: .*the crank does not turn"):
-        _run(d / "W01_subject.json")
+        _run(in_opensim, d / "W01_subject.json")
 
 
 def test_write_storage_round_trip(tmp_path):
@@ -149,7 +152,7 @@ def test_write_storage_round_trip(tmp_path):
     assert st.in_degrees and st.labels == ["a", "b"] and np.allclose(st.time, t)
 
 
-def test_reproduce_with_only_the_real_cyclist(tmp_path):
+def test_reproduce_with_only_the_real_cyclist(tmp_path, in_opensim):
     """`python -m pipelines.reproduce --raw DIR --out OUT` on a folder holding only the shared
     cyclist: exit 0, four simulations with measured cadence and torque, the ankle support and the
     reserve share, ankle-angle RMSE under 1.5 degrees."""
@@ -172,11 +175,11 @@ def test_reproduce_with_only_the_real_cyclist(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def processed(tmp_path_factory):
-    from pipelines.processing.opensim_cyclist import process_cyclist_folder
+def processed(tmp_path_factory, in_opensim):
+    from pipelines.processing.process import process_cyclist_folder
     root = tmp_path_factory.mktemp("processed")
     d = _folder(root / "raw")
-    report = process_cyclist_folder(d, root / "processed")
+    report = in_opensim(process_cyclist_folder, d, root / "processed")
     assert report.processed == ["W01_s01c0101"], report.failed
     return root / "processed"
 

@@ -1,5 +1,5 @@
 """The robustness study: the claims' tests on constructed tables, and a reduced sweep with real
-solves through each executor (worker processes, a Dask LocalCluster, an existing Dask cluster)."""
+solves on Dask (a LocalCluster, an existing cluster)."""
 import json
 import shutil
 import sys
@@ -69,21 +69,22 @@ def test_recruitment_order():
     assert recruitment_order(t, 0 * t, 0 * t) == "neither"
 
 
-@pytest.fixture(params=["processes", "local-dask", "scheduler"])
+@pytest.fixture(params=["local-dask", "scheduler"])
 def run_quick(request):
-    """The reduced sweep (w_meta, two values, C01 60 rpm / 13 N m) through each executor: worker
-    processes of our own, a 2-worker Dask LocalCluster, and `python -m pipelines.robustness
-    --scheduler` against a scheduler and a worker this test starts (tests/dask_cluster.py)."""
+    """The reduced sweep (w_meta, two values, C01 60 rpm / 13 N m) on a 2-worker Dask
+    LocalCluster, and through `python -m pipelines.robustness --scheduler` against a scheduler
+    and a worker this test starts (tests/dask_cluster.py)."""
     def run(processed, out, cache, inputs):
+        from pipelines.robustness import main
         from pipelines.runtime.executor import make_executor
-        from pipelines.study.robustness import main, run_robustness
+        from pipelines.study.robustness import run_robustness
         if request.param == "scheduler":
             address, _ = request.getfixturevalue("cluster")
             rc = main(["--processed", str(processed), "--out", str(out), "--cache", str(cache), "--inputs",
                        str(inputs), "--factors", "w_meta", "--quick", "--scheduler", address])
             assert rc == 0
             return json.loads((out / "results" / "robustness_runs.json").read_text())
-        with make_executor(2, None if request.param == "local-dask" else request.param) as ex:
+        with make_executor(2) as ex:
             return run_robustness(processed, out, cache, inputs, ["w_meta"], workers=2, quick=True,
                                   executor=ex, progress=False)["runs"]
     return run
@@ -138,9 +139,9 @@ def test_an_input_factor_runs_on_the_prepared_trials(virtual_lab, sweep_cache, t
     fake = types.SimpleNamespace(INPUT_FACTORS={"knee_range_deg": (81.0, 90.0)},
                                  INPUT_DEFAULTS={"knee_range_deg": 81.0}, prepare_inputs=prepare_inputs)
     monkeypatch.setitem(sys.modules, "pipelines.study.robustness_inputs", fake)
-    import pipelines
+    import pipelines.study
     import pipelines.study.robustness as rb
-    monkeypatch.setattr(pipelines, "robustness_inputs", fake, raising=False)
+    monkeypatch.setattr(pipelines.study, "robustness_inputs", fake, raising=False)
     monkeypatch.setattr(rb, "inputs_module_present", lambda: True)
     res = run_robustness(processed, tmp_path / "paper", sweep_cache, tmp_path / "inputs", ["knee_range_deg"],
                          workers=1, quick=True, progress=False)

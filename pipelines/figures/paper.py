@@ -196,14 +196,22 @@ FIGURES: dict[str, Callable[..., list[Path]]] = {"fig1": fig1, "fig3": fig3, "fi
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pipelines.figures", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("figures", nargs="*", default=list(FIGURES), choices=list(FIGURES),
-                    help="which figures (default: all available)")
+    ap.add_argument("figures", nargs="*", default=list(FIGURES), choices=[*FIGURES, "virtual_lab"],
+                    help="which figures (default: all of the paper's that need no simulation "
+                    "results); virtual_lab: one lab cyclist's six conditions, from --raw and --truth")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder")
     ap.add_argument("--processed", type=Path, default=DEFAULT_PROCESSED,
                     help="processed trials (figures 3 and later)")
+    ap.add_argument("--raw", type=Path, default=Path("data/raw"), help="the virtual lab's recordings")
+    ap.add_argument("--truth", type=Path, default=Path("data/truth"), help="the virtual lab's truth")
     args = ap.parse_args(argv)
     for name in args.figures:
-        for path in FIGURES[name](args.out, args.processed):
+        if name == "virtual_lab":
+            from pipelines.figures.virtual_lab import virtual_lab_figure
+            paths = virtual_lab_figure(args.raw, args.truth, args.out)
+        else:
+            paths = FIGURES[name](args.out, args.processed)
+        for path in paths:
             print(f"wrote {path}")
     return 0
 

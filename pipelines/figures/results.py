@@ -327,3 +327,37 @@ def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
                  "0.7 in some pedalling simulation (outside the study's constraint)", fontsize=9)
     fig.tight_layout(rect=(0, 0.1, 1, 0.93))
     return save_figure(fig, stats, out_dir, "robustness")
+
+
+#: the figures drawn from the batch, by name (study_figures draws any subset of them)
+STUDY_FIGURES = ("fig2", "fig5", "fig6", "fig7", "fig4", "real_cyclist")
+
+
+def study_figures(sims: pd.DataFrame, by_id: dict, processed: Path, out: Path,
+                  names: tuple[str, ...] = STUDY_FIGURES) -> tuple[list[Path], dict]:
+    """Figures 2 and 4-7 and the real cyclist's (those of them in `names`); returns (paths
+    written, {figure: why it failed})."""
+    figures, failed_figures = [], {}
+    # the study's figures show its conditions; a batch without them (an OpenSim-route-only --raw)
+    # has its trials in simulations.csv and the report's "A real cyclist" section instead
+    study_figures = RESULT_FIGURES if sims.study_condition.astype(bool).any() else {}
+    for name, make in study_figures.items():
+        if name not in names:
+            continue
+        try:
+            figures += make(sims, by_id, processed, out / "figures")
+        except Exception as exc:  # a figure that cannot be drawn is reported, the rest go on
+            failed_figures[name] = f"{type(exc).__name__}: {exc}"
+    if "fig4" in names and (sims.task == "isometric").any():  # an OpenSim-route-only --raw has none
+        try:
+            from pipelines.figures.paper import fig4
+            figures += fig4(out / "figures", processed, rows=by_id)
+        except Exception as exc:
+            failed_figures["fig4"] = f"{type(exc).__name__}: {exc}"
+    try:  # trials outside the study's conditions (the real cyclist), reported apart
+        from pipelines.figures.real_cyclist import real_cyclist_figure
+        if "real_cyclist" in names:
+            figures += real_cyclist_figure(sims, by_id, processed, out / "figures")
+    except Exception as exc:
+        failed_figures["real_cyclist"] = f"{type(exc).__name__}: {exc}"
+    return figures, failed_figures

@@ -11,6 +11,7 @@ import numpy as np
 
 from pipelines.processing import settings as P
 from pipelines.processing.calibration import save_model
+from pipelines.processing.outputs import Report, add_ankle_checks, write_trial
 from pipelines.processing.trial import TrialError, grid_table
 from pipelines.recordings import RecordingError
 from pipelines.recordings.subject import Subject
@@ -32,10 +33,13 @@ def trial_meta(subject: Subject, trial, route, index: int, bounds, measured: dic
             "model_file": f"{subject.id}_model.json", "opensim_route": route.info}
 
 
-def process_opensim_subject(subject: Subject, out: Path, report, nodes: int = P.NODES) -> None:
-    """Every trial of an OpenSim-route cyclist, written into `out` (the cyclist's folder). The leg model comes from the first trial's scaled
-    model (`<id>_model.json`); a trial with another model file is refused (one cyclist, one model)."""
-    from pipelines.processing.process import _write_trial, add_ankle_checks
+def process_opensim_subject(subject: Subject, out: Path, nodes: int = P.NODES) -> Report:
+    """Every trial of an OpenSim-route cyclist, written into `out` (the cyclist's folder); what
+    was processed and what failed, in a Report. The leg model comes from the first trial's
+    scaled model (`<id>_model.json`); a trial with another model file is refused (one cyclist,
+    one model). It imports OpenSim, whose bundled libcasadi clashes with casadi's, so
+    processing runs it in a process of its own (pipelines.runtime.own_process)."""
+    report = Report()
     from pipelines.processing.opensim_route import (choose_steady_cycle, id_agreement,
                                                     label_warnings, measured_condition,
                                                     opensim_id_tool, process_opensim_trial)
@@ -44,7 +48,7 @@ def process_opensim_subject(subject: Subject, out: Path, report, nodes: int = P.
     if len(models) > 1:
         report.failed[f"{sid} (all trials)"] = (f"{subject.folder}: trials name {len(models)} models "
                                                 f"({', '.join(sorted(models))}); give one cyclist one scaled model")
-        return
+        return report
     saved = False
     for trial in subject.pedalling:
         name = f"{sid}_{trial.label}"
@@ -67,21 +71,9 @@ def process_opensim_subject(subject: Subject, out: Path, report, nodes: int = P.
             grid = grid_table(route.tk, route.model, bounds, nodes)
             meta = trial_meta(subject, trial, route, index, bounds, measured, nodes) | {"warnings": warnings}
             meta = add_ankle_checks(meta, grid, out / f"{name}.csv", P.OPENSIM_ANKLE_SUPPORT)
-            _write_trial(out, name, grid, meta)
+            write_trial(out, name, grid, meta)
             report.processed.append(name)
             report.timed("cycle + write", t0)
         except (RecordingError, TrialError, ValueError, np.linalg.LinAlgError, RuntimeError) as exc:
             report.failed[name] = str(exc)
-
-
-def process_cyclist_folder(folder: Path, out: Path):
-    """Process one cyclist's folder (the real cyclist beside the virtual cohort); the Report."""
-    from pipelines.recordings.markersets import load_marker_set
-    from pipelines.processing.process import Report, process_subject
-    report = Report()
-    process_subject(Path(folder), out, load_marker_set(), report, folder_named_by_id=False)
-    for w in report.warnings:
-        print(f"WARNING {w}", file=sys.stderr)
-    for name, why in report.failed.items():
-        print(f"FAILED {name}: {why}", file=sys.stderr)
     return report

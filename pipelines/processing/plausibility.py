@@ -16,69 +16,20 @@ what the user sees: docs/bad-input.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
 
 from pipelines.processing import settings as P
+# how a failed check is reported and applied, shared with the readers of recordings
+from pipelines.recordings.checks import OVERRIDABLE, Checks, Finding, Implausible  # noqa: F401
+from pipelines.recordings.checks import check_duplicate_labels  # noqa: F401
 
-#: checks that a user may override on purpose (the data are unusual but right); the others are
-#: unit, sign, frame or file mix-ups that have a fix and are never waved through
-OVERRIDABLE = ("cadence", "power", "static-moves", "ik-residual", "segment-lengths", "subject-range",
-               "marker-labels")
 #: the lab's axes the pipeline works in (ISB / OpenSim): x forward, y up, z lateral (right)
 LAB_AXES = {"forward": np.array([1.0, 0.0, 0.0]), "up": np.array([0.0, 1.0, 0.0]),
             "lateral": np.array([0.0, 0.0, 1.0])}
 AXIS_NAMES = ("x", "y", "z")
-
-
-@dataclass(frozen=True)
-class Finding:
-    """One failed check: which, where (file), what was measured, what was expected, the fix."""
-
-    check: str
-    where: str
-    measured: str
-    expected: str
-    fix: str
-
-    @property
-    def message(self) -> str:
-        return f"{self.where}: {self.measured}; expected {self.expected}. {self.fix}"
-
-
-class Implausible(ValueError):
-    """A recording or subject file that is readable but physically wrong."""
-
-    def __init__(self, finding: Finding):
-        self.finding = finding
-        extra = (f" (if the data are right, pass --allow {finding.check})"
-                 if finding.check in OVERRIDABLE else "")
-        super().__init__(finding.message + extra)
-
-
-@dataclass
-class Checks:
-    """Applies findings: raises `Implausible`, or records an allowed override."""
-
-    allow: frozenset[str] = frozenset()
-    overridden: list[Finding] = field(default_factory=list)
-
-    def __post_init__(self):
-        unknown = set(self.allow) - set(OVERRIDABLE)
-        if unknown:
-            raise ValueError(f"--allow {', '.join(sorted(unknown))}: not a check that can be "
-                             f"overridden; these can: {', '.join(OVERRIDABLE)}")
-
-    def enforce(self, *findings: Finding | None) -> None:
-        for f in findings:
-            if f is None:
-                continue
-            if f.check in self.allow:
-                self.overridden.append(f)
-            else:
-                raise Implausible(f)
 
 
 def _fmt_mm(x_m: float) -> str:
@@ -111,18 +62,6 @@ def check_subject_ranges(values: dict[str, float], where: str) -> list[Finding]:
                                f"{lo:g}-{hi:g} {unit}", f"correct {name} in the subject file "
                                "(units there: height_cm, mass_kg, *_mm)"))
     return out
-
-
-def check_duplicate_labels(labels: Sequence[str], files: Sequence[str], where: str) -> Finding | None:
-    """No condition listed twice in one trial list (the second would replace the first)."""
-    seen: dict[str, str] = {}
-    for label, file in zip(labels, files):
-        if label in seen:
-            return Finding("duplicate-condition", where, f"condition {label} is listed twice "
-                           f"({seen[label]} and {file})", "each condition once",
-                           "remove or relabel one of the two entries")
-        seen[label] = file
-    return None
 
 
 # --- static trial ---------------------------------------------------------------------------------

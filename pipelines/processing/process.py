@@ -12,23 +12,20 @@ with the virtual lab's truth and writes `--validation` (CSV, one row per trial).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import shutil
 import sys
 import time
-from collections import defaultdict
 from collections.abc import Collection
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from model.defaults import TRICEPS_SURAE_F0
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
-from pipelines.fast_csv import write_csv
+from pipelines.processing.outputs import Report, add_ankle_checks, write_trial
 from pipelines.recordings.markersets import MarkerSet, load_marker_set
 from pipelines.processing import plausibility as PL
 from pipelines.processing import settings as P
@@ -50,53 +47,6 @@ class Options:
 
     allow: frozenset[str] = frozenset()   # plausibility checks overridden (plausibility.OVERRIDABLE)
     rotate_lab: bool = False              # rotate a lab frame other than x forward, y up
-
-
-@dataclass
-class Report:
-    processed: list[str] = field(default_factory=list)
-    failed: dict[str, str] = field(default_factory=dict)
-    seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
-    validation: list[dict] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)     # overridden checks, rotations, ...
-    removed: list[str] = field(default_factory=list)      # stale outputs of earlier runs
-
-    def timed(self, stage: str, t0: float) -> float:
-        t = time.perf_counter()
-        self.seconds[stage] += t - t0
-        return t
-
-    def to_json(self) -> str:
-        return json.dumps({"processed": self.processed, "failed": self.failed,
-                           "warnings": self.warnings, "removed": self.removed}, indent=1) + "\n"
-
-
-def _write_trial(out: Path, name: str, grid: pd.DataFrame, meta: dict) -> None:
-    write_atomic(out / f"{name}.csv", lambda p: write_csv(grid, p, "%.10g"))
-    write_text_atomic(out / f"{name}.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
-
-
-def add_ankle_checks(meta: dict, grid: pd.DataFrame, csv: Path, support_if_exceeded: str = "none") -> dict:
-    """The trial's ankle demand against the muscles' capacity (pipelines.processing.
-    ankle_capacity), before any simulation, and the ankle support its simulations use: "none"
-    for the study's trials, `support_if_exceeded` for others whose demand exceeds the capacity."""
-    from pipelines.processing.processed import ProcessedTrial
-    from pipelines.processing.ankle_capacity import capacity_check, check_all
-    trial = ProcessedTrial(meta=meta, grid=grid, path=csv)
-    checks = check_all(trial)
-    exceeded = [c for c in checks.values() if c["exceeded"]]
-    study = meta.get("study_condition", False)
-    strength = {f: capacity_check(trial, f, TRICEPS_SURAE_F0) for f in checks}
-    if support_if_exceeded == "auto":
-        support_if_exceeded = "reserve" if any(c["exceeded"] for c in strength.values()) else "strength"
-    for c in exceeded:
-        print(f"  {csv.stem} ({c['fibres']}): ankle demand beyond the muscles' capacity over "
-              f"{100 * c['fraction_of_cycle']:.0f} % of the cycle (crank angles "
-              f"{', '.join(f'{a:g}-{b:g}' for a, b in c['crank_angle_ranges_deg'])} deg), by up to "
-              f"{c['max_excess_nm']:.1f} N m" + ("" if study else f"; simulated with ankle support "
-                                                  f"'{support_if_exceeded}'"))
-    return meta | {"ankle_capacity": checks, "ankle_capacity_strength_setting": strength,
-                   "ankle_support": "none" if study or not exceeded else support_if_exceeded}
 
 
 def _validate_against_truth(truth_dir: Path, sid: str, label: str, tk, bounds) -> dict:
@@ -268,7 +218,8 @@ def process_subject(folder: Path, out: Path, ms: MarkerSet, report: Report,
     try:
         if subject.opensim_only:  # OpenSim route: IK + loads + scaled model, no static trial
             from pipelines.processing.opensim_cyclist import process_opensim_subject
-            process_opensim_subject(subject, stage, report, nodes)
+            from pipelines.runtime.own_process import in_own_process
+            report.merge(in_own_process(process_opensim_subject, subject, stage, nodes))
         else:
             _process_subject(subject, subject_file, stage, ms, report, truth, options, nodes)
     except Exception as exc:  # noqa: BLE001 - one cyclist's fault never ends the run
@@ -377,7 +328,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
             meta = add_ankle_checks(meta, grid, out / f"{name}.csv")
             if truth and (truth / sid / f"{name}.csv").is_file():
                 report.validation.append(_validate_against_truth(truth, sid, label, tk, bounds))
-            _write_trial(out, name, grid, meta)
+            write_trial(out, name, grid, meta)
             t0 = report.timed("cycle + write", t0)
             report.processed.append(name)
         except (PL.Implausible, TrialError, ValueError, np.linalg.LinAlgError) as exc:
@@ -394,7 +345,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
                     "model_file": f"{sid}_model.json"}
             if not np.isfinite(grid.select_dtypes("number").to_numpy()).all():
                 raise ValueError("the isometric task has non-finite values")
-            _write_trial(out, f"{sid}_isometric", grid, meta)
+            write_trial(out, f"{sid}_isometric", grid, meta)
             report.processed.append(f"{sid}_isometric")
         except (ValueError, np.linalg.LinAlgError) as exc:
             report.failed[f"{sid}_isometric"] = f"{sid}_model.json: isometric task failed: {exc}"
@@ -481,6 +432,17 @@ def main(argv=None) -> int:
     for name, why in report.failed.items():
         print(f"FAILED {name}: {why}", file=sys.stderr)
     return 1 if report.failed else 0
+
+
+def process_cyclist_folder(folder: Path, out: Path) -> Report:
+    """Process one cyclist's folder (the real cyclist beside the virtual cohort); the Report."""
+    report = Report()
+    process_subject(Path(folder), out, load_marker_set(), report, folder_named_by_id=False)
+    for w in report.warnings:
+        print(f"WARNING {w}", file=sys.stderr)
+    for name, why in report.failed.items():
+        print(f"FAILED {name}: {why}", file=sys.stderr)
+    return report
 
 
 if __name__ == "__main__":

@@ -109,7 +109,7 @@ def _number(d: dict, key: str, where: Path) -> float:
 def read_subject(path: str | Path) -> Subject:
     """Read a subject file; errors name the file and the entry. Values are only read here; their
     plausibility (physiological ranges) is checked by pipelines.processing.plausibility."""
-    from pipelines.processing.plausibility import check_duplicate_labels
+    from pipelines.recordings.checks import check_duplicate_labels
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: subject file not found")

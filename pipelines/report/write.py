@@ -162,7 +162,7 @@ def write_report(out: Path, study: dict, stage_seconds: dict[str, float], proces
           markdown_table(t1) if len(t1) else "(no data)", "", "Statistics:", "",
           markdown_table(stats) if len(stats) else "(no data)"]
     L += scaling_rule_lines(study.get("scaling"), sims)
-    from pipelines.figures.real_cyclist import real_cyclist_section
+    from pipelines.report.real_cyclist import real_cyclist_section
     L += real_cyclist_section(sims, processed, out, stage_seconds)
     robustness = out / "results" / "robustness.csv"
     if robustness.is_file():  # python -m pipelines.robustness (make robustness) has run

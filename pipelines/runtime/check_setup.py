@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 from model.solver import (PROJECT_ROOT, SolverSetupError, check_compiled_route, check_solver_chain,
-                          default_route, pyomo_config_dir, without_foreign_casadi)
+                          default_route, pyomo_config_dir)
 
 #: where a passed check is stamped (data/ is ignored by git); OCP_SETUP_STAMP overrides it
 SETUP_STAMP = Path(os.environ.get("OCP_SETUP_STAMP", PROJECT_ROOT / "data" / "setup_check.json"))
@@ -62,7 +62,7 @@ def chain_fingerprint(route: str) -> str:
     """SHA-256 of everything the check of `route` ("compiled" or "reference") depends on."""
     import ctypes.util
     parts: list = [sys.executable, sys.version, route,
-                   without_foreign_casadi().get("LD_LIBRARY_PATH", "")]
+                   os.environ.get("LD_LIBRARY_PATH", "")]
     parts += [_package(n, d) for n, d in ROUTE_PACKAGES[route]]
     if route == "reference":
         lib = pyomo_config_dir() / "lib" / "libpynumero_ASL.so"
@@ -101,12 +101,8 @@ def main(argv=None) -> int:
                     help="trust the last passed check if nothing it depends on changed since")
     args = ap.parse_args(argv)
     route = default_route() if args.route == "default" else args.route
-    if args.route == "default" and route == "compiled" and "opensim" in sys.modules:
-        # this process cannot load casadi (OpenSim's libcasadi came first): its simulations
-        # fall back to the reference route, and worker processes get the compiled one
-        route = "all"
     wanted = set()
-    if route in ("all", "compiled") and not (route == "all" and "opensim" in sys.modules):
+    if route in ("all", "compiled"):
         wanted.add("compiled")
     if route in ("all", "reference"):
         wanted.add("reference")

@@ -1,28 +1,22 @@
-"""How the batch's jobs execute: one small interface, and worker processes behind it.
+"""How the batch's jobs execute: one small interface, on Dask.
 
-    with ProcessExecutor(workers=2) as ex:
+    with make_executor(workers=2) as ex:
         for outcome in ex.run(fn, {"job-a": (arg1, arg2), ...}):
             ...   # one Outcome per task, in the order they finish
 
 An executor runs `fn(*args)` for each task and yields an `Outcome` per task: its value if `fn`
 returned, its error if `fn` raised, or how its worker died. It owns everything about execution
-and nothing about what the jobs mean: the batch (pipelines/study/batch.py) decides what an outcome is
-(solved, failed, an error) and what is cached. `DaskExecutor` implements the same `run` on
-dask.distributed; `make_executor` picks one (a LocalCluster by default, an existing cluster by
-its address, or "processes").
-
-`ProcessExecutor` keeps `workers` processes, each in its own process group with SIGINT ignored,
-so Ctrl-C reaches only the parent: it stops waiting, terminates the workers (the solves in
-progress die with them, so nothing of theirs is ever returned) and re-raises KeyboardInterrupt;
-queued tasks never start. A worker that dies (killed, out of memory, a crash in compiled code)
-fails only the task it was running; that task is retried on a fresh worker up to
-`crash_retries` times, then reported as crashed. The worker processes stay up between tasks, so
-a task function may keep per-process state (e.g. built models) across the tasks it runs.
+and nothing about what the jobs mean: the batch (pipelines/study/batch.py) decides what an
+outcome is (solved, failed, an error) and what is cached. `DaskExecutor` runs the tasks on
+dask.distributed: a LocalCluster of this machine's cores by default, or an existing cluster by
+its address (`make_executor`). Ctrl-C stops it at once (the workers of a LocalCluster never see
+it: pipelines.runtime.dask_worker), and a task whose worker died is retried once, then reported
+as crashed; the workers stay up between tasks, so a task function may keep per-process state
+(e.g. built models) across the tasks it runs.
 """
 from __future__ import annotations
 
 import logging
-import multiprocessing as mp
 import os
 import signal
 import threading
@@ -31,20 +25,11 @@ import traceback
 import uuid
 from collections import deque
 from dataclasses import dataclass
-from multiprocessing.connection import wait
 from typing import Any, Callable, Iterator, Protocol
 
 #: a task whose worker died is tried this many more times (a one-off kill or OOM should not cost
 #: a result; a task that kills its worker every time is reported after the second death)
 CRASH_RETRIES = 1
-#: seconds a terminated worker gets to exit before it is killed
-TERMINATE_GRACE_S = 0.5
-#: how ProcessExecutor's workers start (make_executor): from a fresh server process, not as forks
-#: of the parent. A parent that has imported opensim (the OpenSim route, the muscle-path fit)
-#: holds OpenSim's libcasadi, which clashes with casadi's, and forked workers would inherit it and
-#: lose the compiled route (model.solver.compiled_route_error). Workers are persistent, so each
-#: pays its imports once.
-PROCESS_START_METHOD = "forkserver"
 
 
 @dataclass(frozen=True)
@@ -66,145 +51,18 @@ class Executor(Protocol):
     def run(self, fn: Callable[..., Any], tasks: dict[str, tuple]) -> Iterator[Outcome]: ...
 
 
-def _worker_main(conn) -> None:
-    """A worker: run tasks from the pipe until told to stop (None) or the parent is gone."""
-    os.setpgrp()                                   # the terminal's Ctrl-C goes to the parent only
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # terminate() ends a solve at once
-    while True:
-        try:
-            msg = conn.recv()
-        except (EOFError, OSError):
-            return
-        if msg is None:
-            return
-        key, fn, args = msg
-        try:
-            reply = (key, fn(*args), "")
-        except BaseException as exc:  # noqa: BLE001 - reported to the parent, which classifies it
-            reply = (key, None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}")
-        try:
-            conn.send(reply)
-        except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable value
-            conn.send((key, None, f"{type(exc).__name__} sending the result: {exc}"))
-
-
-class _Worker:
-    def __init__(self, ctx):
-        self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker_main, args=(child,), daemon=True)
-        self.proc.start()
-        child.close()
-        self.task: str | None = None
-
-    def stop(self, grace: float = TERMINATE_GRACE_S) -> None:
-        if self.proc.is_alive():
-            self.proc.terminate()
-            self.proc.join(grace)
-            if self.proc.is_alive():
-                self.proc.kill()
-                self.proc.join(grace)
-        self.conn.close()
-
-
-def _death(proc) -> str:
-    code = proc.exitcode
-    if code is not None and code < 0:
-        try:
-            return f"worker process killed by {signal.Signals(-code).name}"
-        except ValueError:
-            return f"worker process killed by signal {-code}"
-    return f"worker process exited with status {code} without a result"
-
-
-class ProcessExecutor:
-    """Tasks in `workers` persistent processes (see the module's docstring)."""
-
-    def __init__(self, workers: int, crash_retries: int = CRASH_RETRIES, context: str | None = None):
-        self.workers = max(1, int(workers))
-        self.crash_retries = crash_retries
-        self.ctx = mp.get_context(context)
-        self._pool: list[_Worker] = []
-
-    def __enter__(self) -> "ProcessExecutor":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.shutdown()
-
-    def shutdown(self) -> None:
-        """Stop every worker (terminating tasks in progress)."""
-        for w in self._pool:
-            if w.task is None and w.proc.is_alive():
-                try:
-                    w.conn.send(None)
-                except OSError:
-                    pass
-        for w in self._pool:
-            w.stop(0.2 if w.task is None else TERMINATE_GRACE_S)
-        self._pool = []
-
-    def run(self, fn: Callable[..., Any], tasks: dict[str, tuple]) -> Iterator[Outcome]:
-        queue = deque(tasks)
-        attempts = {k: 0 for k in tasks}
-        try:
-            while queue or any(w.task for w in self._pool):
-                self._pool = [w for w in self._pool if w.proc.is_alive() or w.task]
-                while queue and len([w for w in self._pool if w.task]) < self.workers:
-                    w = next((w for w in self._pool if w.task is None), None)
-                    if w is None:
-                        w = _Worker(self.ctx)
-                        self._pool.append(w)
-                    key = queue.popleft()
-                    attempts[key] += 1
-                    w.task = key
-                    try:
-                        w.conn.send((key, fn, tasks[key]))
-                    except OSError:      # the idle worker died meanwhile: its sentinel tells
-                        pass
-                busy = [w for w in self._pool if w.task]
-                ready = wait([w.conn for w in busy] + [w.proc.sentinel for w in busy])
-                for w in busy:
-                    if w.conn in ready or w.proc.sentinel in ready:
-                        outcome = self._collect(w, attempts)
-                        if outcome is None:       # died: retry on a fresh worker
-                            queue.appendleft(w.task)
-                            w.task = None
-                        else:
-                            w.task = None
-                            yield outcome
-        finally:
-            self.shutdown()
-
-    def _collect(self, w: _Worker, attempts: dict[str, int]) -> Outcome | None:
-        key = w.task
-        if w.conn.poll():
-            try:
-                k, value, error = w.conn.recv()
-                return Outcome(k, value=value, error=error, attempts=attempts[k])
-            except (EOFError, OSError):
-                pass
-        w.proc.join(TERMINATE_GRACE_S)
-        why = _death(w.proc)
-        w.stop()
-        self._pool.remove(w)
-        if attempts[key] <= self.crash_retries:
-            return None
-        return Outcome(key, crashed=f"{why} (tried {attempts[key]} times)", attempts=attempts[key])
-
-
 # --- Dask ----------------------------------------------------------------------------------------
 
 #: Dask settings of a LocalCluster this module starts:
 #: - allowed-failures 0: the scheduler gives up on a task after its first worker death and
-#:   DaskExecutor resubmits it itself, so retries and attempts mean what ProcessExecutor's do;
+#:   DaskExecutor resubmits it itself (CRASH_RETRIES), so it counts the attempts;
 #: - worker-saturation 1.0: a worker gets no more tasks than it has threads (a task queued on a
 #:   worker that dies would be blamed for that death too);
 #: - the workers' statistical profiler off: it samples the task's stack every 10 ms (eight warm
 #:   solves of C01 took 1.9-2.1 s of CPU with it, 1.5-1.7 s without, one worker, here);
 #: - no pre-spawn environment: Dask's default sets OMP_NUM_THREADS=1 and a malloc trim threshold,
 #:   also in the parent's own os.environ, where later subprocesses (the benchmark) would inherit
-#:   them; the workers run as ProcessExecutor's do.
+#:   them.
 #: The nannies keep these for the workers they restart. The workers are spawned (Dask's default):
 #: fresh interpreters, which import distributed and the parent's main module (multiprocessing
 #: does that for its children) before they join. The memory monitor stays Dask's default.
@@ -227,7 +85,7 @@ CLOSE_TIMEOUT_S = 2.0
 
 def _call(fn: Callable[..., Any], args: tuple) -> tuple[bool, Any]:
     """On a Dask worker: (True, fn(*args)), or (False, "Type: message" and traceback) if fn
-    raised; the same error text as ProcessExecutor's."""
+    raised."""
     try:
         return True, fn(*args)
     except Exception as exc:  # noqa: BLE001 - reported to the caller, which classifies it
@@ -239,15 +97,14 @@ class SchedulerUnreachable(ConnectionError):
 
 
 class DaskExecutor:
-    """Tasks on dask.distributed, with ProcessExecutor's contract (module docstring).
+    """Tasks on dask.distributed (the module's docstring).
 
     `scheduler=None` starts a LocalCluster when `run` first has tasks: `workers` processes
     (default: the machine's cores, and never more than the tasks) of one thread each (Pyomo models
     and pipelines.study.simulate's per-process models are not thread-safe), without the dashboard, on
     127.0.0.1, closed on exit. The workers are spawned: fresh interpreters with the parent's
-    environment at that moment (so a caller that cleans LD_LIBRARY_PATH first, as run_batch does,
-    gives them the clean one), its working directory and sys.path (so `model` and `pipelines`
-    import from the same checkout). `scheduler="tcp://host:8786"` sends the tasks to that cluster
+    environment, its working directory and sys.path (so `model` and `pipelines` import from the
+    same checkout). `scheduler="tcp://host:8786"` sends the tasks to that cluster
     instead and never shuts it down; its workers need the same repository and environment.
 
     Tasks are submitted no faster than the cluster has threads (so a task never waits in the
@@ -415,8 +272,8 @@ def add_scheduler_option(parser) -> None:
     """The `--scheduler` option of the pipelines that run a batch (an argparse parser)."""
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="where the simulations run: a Dask scheduler's address (e.g. "
-                        "tcp://host:8786; README 'Running on a cluster'), or 'processes' for worker "
-                        "processes of our own (default: a Dask cluster on this machine, --jobs workers)")
+                        "tcp://host:8786; README 'Running on a cluster'; default: a Dask cluster on "
+                        "this machine, --jobs workers)")
 
 
 def executor_note(stats: dict) -> str:
@@ -430,8 +287,6 @@ def executor_note(stats: dict) -> str:
 
 def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:
     """The executor for a batch: a Dask LocalCluster of `workers` processes (default: the
-    machine's cores) started when there is work (`scheduler=None`), an existing Dask cluster
-    (`scheduler="tcp://host:8786"`), or today's ProcessExecutor (`scheduler="processes"`)."""
-    if scheduler == "processes":
-        return ProcessExecutor(workers or os.cpu_count() or 1, context=PROCESS_START_METHOD)
+    machine's cores) started when there is work (`scheduler=None`), or an existing Dask cluster
+    (`scheduler="tcp://host:8786"`)."""
     return DaskExecutor(workers, scheduler)

@@ -114,12 +114,10 @@ def cache_key(job: Job, processed: Path, version: str) -> str:
     return h.hexdigest()[:20]
 
 
-def run_job(job: "Job | Prepare", processed: Path, key: str) -> tuple | None:
+def run_job(job: Job, processed: Path, key: str) -> tuple:
     """In a worker: solve (retrying from other seeds after a solver failure, not after an error);
     returns the result and its metadata. Writes nothing: the parent caches a result once it has
-    it whole. A `Prepare` only makes its job's model structure (`prepare_structure`)."""
-    if isinstance(job, Prepare):
-        return prepare_structure(job.job, processed)
+    it whole."""
     from model.results import error_result
     from pipelines.study.simulate import simulate
     t0 = time.perf_counter()
@@ -138,43 +136,6 @@ def run_job(job: "Job | Prepare", processed: Path, key: str) -> tuple | None:
              "wall_s": time.perf_counter() - t0, "computed_on": machine_description(),
              "computed_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
     return result, extra
-
-
-@dataclass(frozen=True)
-class Prepare:
-    """Not a simulation: a worker builds the model of `job`'s structure and makes its compiled
-    solver, which model.casadi_route saves for the other workers (`run_batch(prepare=...)`).
-    Beside the scaling rule's reference simulation, whose result the metabolic jobs wait for,
-    the other worker makes their structure meanwhile instead of idling."""
-
-    job: Job
-
-
-def prepare_structure(job: Job, processed: Path) -> float:
-    """In a worker: the model of `job`'s structure (pipelines.study.simulate.model_for, kept by the
-    process) and, on the compiled route, its solver; returns the seconds it took."""
-    t0 = time.perf_counter()
-    from model.results import compiled
-    from model.solver import compiled_route_error, default_route
-    from pipelines.processing.processed import load_trial
-    from pipelines.study.simulate import model_for
-    trial = load_trial(processed / job.trial.split("_")[0] / f"{job.trial}.csv")
-    m = model_for(job.fibre_types if job.task == "sensitivity" else job.fibres, job.cost,
-                  len(trial.grid) - 1, trial.meta.get("ankle_support", "none"), job.settings)
-    if default_route() == "compiled" and not compiled_route_error():
-        compiled(m)
-    return time.perf_counter() - t0
-
-
-def structures_of(jobs: Iterable[Job]) -> list[Job]:
-    """One job per model structure among `jobs` (pipelines.study.simulate.model_for's key, less the
-    nodes and the ankle support, which the trial gives): what `Prepare` needs."""
-    from model.ocp import structure_key_settings
-    seen: dict[tuple, Job] = {}
-    for j in jobs:
-        key = (len(j.fibre_types), j.cost, structure_key_settings(j.settings, j.cost)[0])
-        seen.setdefault(key, j)
-    return list(seen.values())
 
 
 def classify(outcome: Outcome) -> str:
@@ -270,24 +231,21 @@ def interleave_structures(jobs: list[Job]) -> list[Job]:
 
 def run_batch(processed: Path, cache: Path, jobs: list[Job], workers: int | None = None,
               progress: bool = True, executor: Executor | None = None,
-              scheduler: str | None = None, prepare: Iterable[Job] = ()) -> tuple[list[dict], dict]:
+              scheduler: str | None = None) -> tuple[list[dict], dict]:
     """Run what the cache lacks on `executor`, or on make_executor(workers, scheduler): a Dask
-    LocalCluster of `workers` processes by default, the Dask cluster at `scheduler`
-    ("tcp://host:8786"), or worker processes of our own (`scheduler="processes"`). Only this
+    LocalCluster of `workers` processes by default, or the Dask cluster at `scheduler`
+    ("tcp://host:8786"). Only this
     process writes the cache. Returns (scalars per job, stats). Ctrl-C stops it at once
     (KeyboardInterrupt propagates; finished results stay cached, nothing of an interrupted solve
     is). Two runs may share a cache folder (on one machine or on several): each result is
-    written whole, once (record_outcome). `prepare`: jobs whose model structures the workers
-    make beside these jobs (`Prepare`), only if some of these jobs are solved."""
+    written whole, once (record_outcome)."""
     cache.mkdir(parents=True, exist_ok=True)
     with _run_holding(cache) as alone:
-        return _run_missing(processed, cache, jobs, workers, progress, executor, scheduler, alone,
-                            list(prepare))
+        return _run_missing(processed, cache, jobs, workers, progress, executor, scheduler, alone)
 
 
 def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | None, progress: bool,
-                 executor: Executor | None, scheduler: str | None, alone: bool,
-                 prepare: list[Job]) -> tuple[list[dict], dict]:
+                 executor: Executor | None, scheduler: str | None, alone: bool) -> tuple[list[dict], dict]:
     version = code_version()
     keys = {job.sim_id: cache_key(job, processed, version) for job in jobs}
     clean_cache(cache, keys.values(), temporary=alone)
@@ -300,28 +258,13 @@ def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | N
     kinds: dict[str, int] = {}
     errors: dict[str, dict] = {}  # this run's errors: what the job tried (not cached)
     run_on: dict = {}             # which executor ran them, and its start-up time
-    prepared: dict[str, float] = {}  # structures made beside them (Prepare): seconds
     if todo:
         from tqdm import tqdm
         bar = tqdm(total=len(todo), desc="simulations", unit="sim", disable=not progress)
-        # workers without the folder `import opensim` puts on LD_LIBRARY_PATH (see
-        # pipelines.runtime.executor.PROCESS_START_METHOD): OpenSim's libcasadi clashes with casadi's.
-        # Local workers (processes or a LocalCluster) start after this, with the clean one.
-        from model.solver import without_foreign_casadi
-        clean = without_foreign_casadi().get("LD_LIBRARY_PATH")
-        os.environ.pop("LD_LIBRARY_PATH", None) if clean is None else os.environ.update(LD_LIBRARY_PATH=clean)
-        # the structures to prepare right after the first job (executors start tasks in order):
-        # the first job makes its own structure meanwhile
-        tasks = {keys[j.sim_id]: (j, processed, keys[j.sim_id]) for j in todo[:1]}
-        tasks |= {f"prepare:{j.sim_id}": (Prepare(j), processed, "") for j in prepare}
-        tasks |= {keys[j.sim_id]: (j, processed, keys[j.sim_id]) for j in todo[1:]}
+        tasks = {keys[j.sim_id]: (j, processed, keys[j.sim_id]) for j in todo}
         ex = executor or make_executor(min(workers, len(tasks)), scheduler)
         try:
             for outcome in ex.run(run_job, tasks):
-                if outcome.key.startswith("prepare:"):  # a head start, not a result: a job
-                    if outcome.returned:                # that needs it makes it again
-                        prepared[outcome.key.removeprefix("prepare:")] = outcome.value
-                    continue
                 kind = record_outcome(outcome, cache)  # one job's fault does not stop the batch
                 kinds[kind] = kinds.get(kind, 0) + 1
                 if kind == "error" and outcome.value is not None:
@@ -347,8 +290,7 @@ def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | N
     return rows, {"solved": len(todo), "cached": len(jobs) - sum(1 for j in jobs if keys[j.sim_id] in missing),
                   "wall_s": time.perf_counter() - t0,
                   "workers": workers, "outcomes": kinds, **run_on,
-                  "solved_keys": sorted(missing), "job_keys": [keys[j.sim_id] for j in jobs],
-                  "prepared": prepared}
+                  "solved_keys": sorted(missing), "job_keys": [keys[j.sim_id] for j in jobs]}
 
 
 def merge_batch_stats(first: dict, second: dict) -> dict:
@@ -360,5 +302,4 @@ def merge_batch_stats(first: dict, second: dict) -> dict:
     run_on = {k: first.get(k) if second.get(k) is None else second[k] for k in ("executor", "startup_s")}
     return {**second, **run_on, "solved": len(solved), "outcomes": outcomes,
             "cached": sum(1 for k in second["job_keys"] if k not in solved),
-            "wall_s": first["wall_s"] + second["wall_s"], "solved_keys": sorted(solved),
-            "prepared": first.get("prepared", {}) | second.get("prepared", {})}
+            "wall_s": first["wall_s"] + second["wall_s"], "solved_keys": sorted(solved)}

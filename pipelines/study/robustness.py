@@ -25,7 +25,6 @@ section "Which findings hold". `--factors` runs a subset and keeps the other fac
 """
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import math
@@ -326,8 +325,8 @@ def _rows(sims: pd.DataFrame, points: list[Point]) -> pd.DataFrame:
 
 
 def write_outputs(table: pd.DataFrame, runs: dict, out: Path) -> list[Path]:
-    """robustness.csv (rows of other factors already there kept), robustness_runs.json, and the
-    figure; returns the paths written."""
+    """robustness.csv (rows of other factors already there kept) and robustness_runs.json;
+    returns the paths written (the figure is the stage's: pipelines.robustness)."""
     csv, js = out / "results" / "robustness.csv", out / "results" / "robustness_runs.json"
     prev = json.loads(js.read_text()) if js.is_file() else {}
     if csv.is_file() and not runs.get("quick") and not prev.get("quick", True):
@@ -338,8 +337,7 @@ def write_outputs(table: pd.DataFrame, runs: dict, out: Path) -> list[Path]:
                           **runs["sweeps"]}
     write_atomic(csv, lambda p: table.to_csv(p, index=False, float_format="%.6g"))
     write_text_atomic(js, json.dumps(runs, indent=1, default=str) + "\n")
-    from pipelines.figures.results import robustness_figure
-    return [csv, js, *robustness_figure(table, out / "figures")]
+    return [csv, js]
 
 
 def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, factors: list[str] | None = None,
@@ -380,51 +378,4 @@ def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, f
         raise RuntimeError("no sweep could run: " + "; ".join(notes))
     table = pd.concat(tables, ignore_index=True)
     paths = write_outputs(table, runs, out)
-    return {"table": table, "runs": runs, "paths": paths}
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pipelines.robustness", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--processed", type=Path, default=Path("data/processed"))
-    ap.add_argument("--out", type=Path, default=Path("paper"))
-    ap.add_argument("--cache", type=Path, default=Path("data/simulations/cache"), help="the study's cache")
-    ap.add_argument("--inputs", type=Path, default=Path("data/robustness_inputs"),
-                    help="where the input variants are recorded and processed")
-    ap.add_argument("--jobs", type=int, default=None, help="workers (default: all cores)")
-    from pipelines.runtime.executor import add_scheduler_option
-    add_scheduler_option(ap)
-    ap.add_argument("--factors", nargs="*", default=None, help=f"a subset of the sweeps (default all)")
-    ap.add_argument("--quick", action="store_true",
-                    help="a reduced sweep for testing: two values of one factor, one cyclist, one condition")
-    args = ap.parse_args(argv)
-    if not any(args.processed.glob("*/*.csv")):
-        print(f"error: {args.processed} holds no processed trials; run `python -m pipelines.reproduce` "
-              "(or pipelines.processing.process) first", file=sys.stderr)
-        return 2
-    known = all_factors()
-    bad = [f for f in args.factors or [] if f not in known]
-    if bad:
-        print(f"error: unknown factor(s) {', '.join(bad)}; known: {', '.join(known)}", file=sys.stderr)
-        return 2
-    try:
-        res = run_robustness(args.processed, args.out, args.cache, args.inputs, args.factors, args.jobs,
-                             args.scheduler, args.quick)
-    except KeyboardInterrupt:
-        print("interrupted: finished simulations stay cached", file=sys.stderr)
-        return 130
-    except ConnectionError as exc:  # pipelines.runtime.executor.SchedulerUnreachable: --scheduler is wrong
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    for n in res["runs"]["notes"]:
-        print(f"note: {n}")
-    for p in res["paths"]:
-        print(f"wrote {p}")
-    t = res["table"]
-    print(f"robustness: {len(t)} rows, {(t.status != 'optimal').sum()} not solved; wall time "
-          f"{res['runs']['wall_s']:.1f} s on {res['runs']['workers']} workers")
-    return 1 if res["runs"]["failed_sweeps"] else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    return {"table": table, "runs": runs, "paths": paths, "all_rows": pd.read_csv(paths[0])}

@@ -16,7 +16,7 @@ import pandas as pd
 
 from model.defaults import DEFAULT_SETTINGS, REFERENCE_SIMULATION, ModelSettings
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
-from pipelines.study.batch import Job, merge_batch_stats, run_batch, structures_of, study_jobs
+from pipelines.study.batch import Job, merge_batch_stats, run_batch, study_jobs
 from pipelines.runtime.executor import SchedulerUnreachable, add_scheduler_option, executor_note, make_executor
 from pipelines.study.statistics import simulations_table
 
@@ -102,18 +102,15 @@ def rule_from_row(settings: ModelSettings, row: dict, note: str = "",
 
 def scaled_study_settings(processed: Path, cache: Path, settings: ModelSettings = DEFAULT_SETTINGS,
                           workers: int | None = None, progress: bool = True, seed: int = 0,
-                          executor=None, beside: list[Job] | tuple = (),
-                          prepare: list[Job] | tuple = ()) -> tuple[ModelSettings, dict]:
+                          executor=None, beside: list[Job] | tuple = ()) -> tuple[ModelSettings, dict]:
     """The scaling rule applied for a study of `processed` with `settings`: its reference
     simulation solved (or taken from the cache), then s_meta and s_act from it
     (model/cost_scaling.py). `beside`: jobs that do not depend on the rule, run with the
     reference (their results are cached; the report of that run is the returned dict's
-    "batch"). `prepare`: jobs whose model structures, other than the reference's, the workers
-    make meanwhile, if anything is solved (pipelines.study.batch.Prepare)."""
+    "batch")."""
     trial, note = reference_trial(processed)
     job = reference_job(trial, settings, seed)
-    rows, stats = run_batch(processed, cache, [job, *beside], workers, progress, executor=executor,
-                            prepare=structures_of([job, *prepare])[1:])  # the reference's own is first
+    rows, stats = run_batch(processed, cache, [job, *beside], workers, progress, executor=executor)
     derived, info = rule_from_row(settings, rows[0], note)
     return derived, info | {"batch": stats}
 
@@ -135,11 +132,9 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
         if hasattr(ex, "expect"):
             ex.expect(len(study_jobs(processed, sensitivity)))
         before_rule = select(study_jobs(processed, sensitivity, settings=settings), only)
-        # beside the reference: the jobs that need no rule, and the other workers make the
-        # metabolic cost's model structure (the rule's constants are Params of it)
+        # beside the reference: the jobs that need no rule
         settings, scaling = scaled_study_settings(processed, cache, settings, workers, progress, executor=ex,
-                                                  beside=[j for j in before_rule if j.cost == "act"],
-                                                  prepare=before_rule)
+                                                  beside=[j for j in before_rule if j.cost == "act"])
         jobs = select(study_jobs(processed, sensitivity, settings=settings), only)
         rows, batch_stats = run_batch(processed, cache, jobs, workers, progress, executor=ex)
     batch_stats = merge_batch_stats(scaling.pop("batch"), batch_stats)
@@ -163,45 +158,11 @@ def study_statistics(sims: pd.DataFrame, out: Path) -> dict:
     return {"ratios": ratios, "table1": t1, "stats": stats}
 
 
-#: the figures drawn from the batch, by name (study_figures draws any subset of them)
-STUDY_FIGURES = ("fig2", "fig5", "fig6", "fig7", "fig4", "real_cyclist")
-
-
-def study_figures(sims: pd.DataFrame, by_id: dict, processed: Path, out: Path,
-                  names: tuple[str, ...] = STUDY_FIGURES) -> tuple[list[Path], dict]:
-    """Figures 2 and 4-7 and the real cyclist's (those of them in `names`); returns (paths
-    written, {figure: why it failed})."""
-    from pipelines.figures.results import RESULT_FIGURES
-    figures, failed_figures = [], {}
-    # the study's figures show its conditions; a batch without them (an OpenSim-route-only --raw)
-    # has its trials in simulations.csv and the report's "A real cyclist" section instead
-    study_figures = RESULT_FIGURES if sims.study_condition.astype(bool).any() else {}
-    for name, make in study_figures.items():
-        if name not in names:
-            continue
-        try:
-            figures += make(sims, by_id, processed, out / "figures")
-        except Exception as exc:  # a figure that cannot be drawn is reported, the rest go on
-            failed_figures[name] = f"{type(exc).__name__}: {exc}"
-    if "fig4" in names and (sims.task == "isometric").any():  # an OpenSim-route-only --raw has none
-        try:
-            from pipelines.figures.paper import fig4
-            figures += fig4(out / "figures", processed, rows=by_id)
-        except Exception as exc:
-            failed_figures["fig4"] = f"{type(exc).__name__}: {exc}"
-    try:  # trials outside the study's conditions (the real cyclist), reported apart
-        from pipelines.figures.real_cyclist import real_cyclist_figure
-        if "real_cyclist" in names:
-            figures += real_cyclist_figure(sims, by_id, processed, out / "figures")
-    except Exception as exc:
-        failed_figures["real_cyclist"] = f"{type(exc).__name__}: {exc}"
-    return figures, failed_figures
-
-
 def run_study(processed: Path, out: Path, cache: Path, workers: int | None = None,
               only: list[str] | None = None, sensitivity: bool = True, progress: bool = True,
               settings: ModelSettings = DEFAULT_SETTINGS, scheduler: str | None = None) -> dict:
-    """The scaling rule, the batch with its constants (`run_simulations`), its tables and figures."""
+    """The scaling rule, the batch with its constants (`run_simulations`) and its tables (the
+    figures: `python -m pipelines.reproduce`, pipelines.figures)."""
     t0 = time.perf_counter()
     sims, rows, batch_stats, scaling = run_simulations(processed, out, cache, workers, only, sensitivity,
                                                        progress, settings, scheduler)
@@ -209,11 +170,8 @@ def run_study(processed: Path, out: Path, cache: Path, workers: int | None = Non
     t_batch = time.perf_counter()
     tables = study_statistics(sims, out)
     t_stats = time.perf_counter()
-    figures, failed_figures = study_figures(sims, by_id, processed, out)
-    t_fig = time.perf_counter()
     return {"sims": sims, **tables, "batch": batch_stats, "scaling": scaling, "settings": scaling["settings"],
-            "figures": figures, "failed_figures": failed_figures,
-            "seconds": {"batch": t_batch - t0, "statistics": t_stats - t_batch, "figures": t_fig - t_stats}}
+            "rows": by_id, "seconds": {"batch": t_batch - t0, "statistics": t_stats - t_batch}}
 
 
 def main(argv=None) -> int:
@@ -241,7 +199,7 @@ def main(argv=None) -> int:
     print(f"scaling rule: s_meta = {sc['s_meta']:.6g}, s_act = {sc['s_act']:g} from {sc['note']}")
     print(f"{len(sims)} simulations ({res['batch']['solved']} solved, {res['batch']['cached']} from the cache), "
           f"{(sims.status != 'optimal').sum()} failed{executor_note(res['batch'])}")
-    return 0 if (sims.status == "optimal").all() and not res["failed_figures"] else 1
+    return 0 if (sims.status == "optimal").all() else 1
 
 
 if __name__ == "__main__":

@@ -18,7 +18,6 @@ from model.ocp import build_model, set_fibres, set_trial
 from model.results import Result, solve
 from model.solver import SOLVER_ROUTES
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
-from pipelines.fast_csv import write_csv
 from pipelines.processing.processed import load_trial
 from pipelines.processing.calibration import SubjectModel
 
@@ -99,7 +98,7 @@ def add_ankle_support(result: Result, m) -> None:
 def write_result(result: Result, out: Path, stem: str, extra: dict | None = None) -> Path:
     scalars = {**(extra or {}), **result.scalars()}
     if result.ok:
-        write_atomic(out / f"{stem}.csv", lambda p: write_csv(result.series, p, float_format="%.10g"))
+        write_atomic(out / f"{stem}.csv", lambda p: result.series.to_csv(p, index=False, float_format="%.10g"))
     write_text_atomic(out / f"{stem}.json", json.dumps(scalars, indent=1, default=float) + "\n")
     return out / f"{stem}.json"
 

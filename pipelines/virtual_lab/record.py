@@ -101,8 +101,6 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of every random choice (recorded)")
     ap.add_argument("--reference-data", type=Path, default=KAUTZ_DIR,
                     help="folder with Kautz1991a.csv and Kautz1991b.csv")
-    ap.add_argument("--figure", type=Path, default=None, metavar="DIR",
-                    help="also write DIR/virtual_lab.png/.pdf/.csv (one cyclist, six conditions)")
     ap.add_argument("--ankle-range-deg", type=float, default=None,
                     help="every cyclist's ankle range, deg (default: drawn, settings.ANKLE_RANGE)")
     ap.add_argument("--knee-range-deg", type=float, default=None,
@@ -114,10 +112,6 @@ def main(argv=None) -> int:
     print(f"virtual lab: seed {args.seed} -> {args.out} (truth: {truth})"
           + (f", overrides {overrides.to_json()}" if not overrides.is_default else ""))
     record_cohort(args.out, truth, args.seed, args.reference_data, overrides=overrides)
-    if args.figure:
-        from pipelines.figures.virtual_lab import virtual_lab_figure
-        for path in virtual_lab_figure(args.out, truth, args.figure):
-            print(f"  wrote {path}")
     return 0
 
 

@@ -18,7 +18,6 @@ import pandas as pd
 from model.leg import COORDINATES, Poses, forward_kinematics
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.recordings.conditions import CONDITIONS, Condition
-from pipelines.fast_csv import write_csv
 from pipelines.recordings.markersets import MarkerSet
 from pipelines.recordings import Recording, write_recording
 from pipelines.recordings.subject import Subject, Trial, write_subject
@@ -173,7 +172,7 @@ def record_pedalling(trial: PedallingTrial, marker_set: MarkerSet, local: dict,
 
 
 def _write_truth_csv(df: pd.DataFrame, path: Path) -> None:
-    write_atomic(path, lambda p: write_csv(df, p, TRUTH_FLOAT))
+    write_atomic(path, lambda p: df.to_csv(p, index=False, float_format=TRUTH_FLOAT))
 
 
 def record_session(index: int, c: Cyclist, marker_set: MarkerSet, kautz: dict, seed: int,
