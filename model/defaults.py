@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from model.fibres import FibreType
 from model.muscle_tendon_unit import MuscleTendonUnit
 
-# --- Fibre types (study section 2.4; SPEC section 4) -------------------------------------------
+# --- Fibre types (study section 2.4) -----------------------------------------------------------
 #: tau_act / tau_deact for every type (study section 2.4, after its reference [26]).
 ACT_DEACT_RATIO = 0.6
 
@@ -69,7 +69,7 @@ class CurveParameters:
 DEFAULT_CURVES = CurveParameters()
 
 
-# --- Metabolic model (study section 2.3; SPEC section 4) ---------------------------------------
+# --- Metabolic model (study section 2.3) -------------------------------------------------------
 #: Minetti & Alexander (1997, J Theor Biol 186:467) rate function
 #: phi(v) = (n0 + n1 v + n2 v^2) / (1 + d1 v + d2 v^2 + d3 v^3), v = shortening velocity / V0.
 MINETTI_NUMERATOR = (0.054, 0.506, 2.46)
@@ -149,7 +149,7 @@ class ModelSettings:
 DEFAULT_SETTINGS = ModelSettings()
 
 
-# --- Muscle-tendon units (SPEC section 4; reference-data/models/LaiUhlrich2022.osim) ----------
+# --- Muscle-tendon units (reference_data/models/LaiUhlrich2022.osim) ----------
 #: Medial gastrocnemius (gasmed_r): F0 split equally between the two plantarflexor fibres.
 GASMED = MuscleTendonUnit(name="gasmed_r", F0=3115.51, l0=0.059, l_ts=0.387, alpha0=0.16568)
 #: Tibialis anterior (tibant_r): the dorsiflexor, mixed fibres.
@@ -158,7 +158,7 @@ TIBANT = MuscleTendonUnit(name="tibant_r", F0=1227.45, l0=0.0683, l_ts=0.2405, a
 DORSIFLEXOR_FIBRE = MIXED
 
 
-# --- When a recording asks more of the ankle than the muscles can give (issue 10) -----------
+# --- When a recording asks more of the ankle than the muscles can give ----------------------
 #: Ankle support a simulation may use: "none" (the study), "reserve" (an ideal ankle torque,
 #: penalised so that it acts only where the muscles cannot) or "strength" (the plantarflexor with
 #: the whole triceps surae's F0). The study's own trials always run with "none".

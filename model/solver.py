@@ -1,4 +1,4 @@
-"""The solver chain: Pyomo -> PyNumero's ASL library -> cyipopt -> Ipopt (SPEC section 1).
+"""The solver chain: Pyomo -> PyNumero's ASL library -> cyipopt -> Ipopt.
 
 `check_solver_chain()` tests each link in order and raises `SolverSetupError` naming the first
 missing piece and the command that installs it; `make_solver()` returns a ready
@@ -20,7 +20,7 @@ SETUP_COMMAND = "make setup"
 #: Where the compiled route keeps its serialised solvers (model.casadi_route), one file per model
 #: structure; under data/, which git ignores. OCP_COMPILED_DIR overrides it.
 COMPILED_DIR = Path(os.environ.get("OCP_COMPILED_DIR", PROJECT_ROOT / "data" / "compiled"))
-#: The build PyNumero needs (SPEC section 1): Debian's ASL headers and library.
+#: The build PyNumero needs: Debian's ASL headers and library.
 PYNUMERO_BUILD_COMMAND = (
     "PYOMO_CONFIG_DIR={dir} python -m pyomo.contrib.pynumero.build "
     "-DASL_INCLUDE_DIR=/usr/include/ampl-netlib-solvers "

@@ -73,10 +73,23 @@ def in_opensim():
     from concurrent.futures import ProcessPoolExecutor
     if importlib.util.find_spec("opensim") is None:
         pytest.skip("the opensim extra is not installed here")
+    from concurrent.futures.process import BrokenProcessPool
+
     from pipelines.runtime.own_process import _mark  # work there that asks for a process of its own runs there
-    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_mark)
-    yield lambda fn, *args: pool.submit(fn, *args).result()
-    pool.shutdown()
+    pools = []
+
+    def run(fn, *args):
+        if not pools:
+            pools.append(ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_mark))
+        try:
+            return pools[0].submit(fn, *args).result()
+        except BrokenProcessPool:  # the process died: the next call gets a new one
+            pools.pop().shutdown(wait=False)
+            raise
+
+    yield run
+    for pool in pools:
+        pool.shutdown()
 
 
 # --- The repository stands alone -----------------------------------------------------------------

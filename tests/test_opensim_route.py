@@ -1,4 +1,4 @@
-"""The OpenSim route (issue 10): the shared real recording onto the project's leg, its inverse
+"""The OpenSim route: the shared real recording onto the project's leg, its inverse
 dynamics against OpenSim's InverseDynamicsTool on the scaled model, bad input, and a --raw folder
 holding only that cyclist through the whole reproduction."""
 import json

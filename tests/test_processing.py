@@ -53,7 +53,7 @@ def test_processed_trials_hold_one_cycle_on_the_collocation_grid(lab):
 
 
 def test_cadence_torque_measured_and_ankle_demand_checked(lab):
-    """Issue 10: every trial's cadence and torque are measured (and agree with the lab's labels
+    """Every trial's cadence and torque are measured (and agree with the lab's labels
     within 10 %, so no warning), its ankle demand is checked against the muscles' capacity, and
     the study's trials run without ankle support."""
     root, report = lab

@@ -76,17 +76,12 @@ def run_quick(request):
     and a worker this test starts (tests/dask_cluster.py)."""
     def run(processed, out, cache, inputs):
         from pipelines.robustness import main
-        from pipelines.runtime.executor import make_executor
-        from pipelines.study.robustness import run_robustness
-        if request.param == "scheduler":
-            address, _ = request.getfixturevalue("cluster")
-            rc = main(["--processed", str(processed), "--out", str(out), "--cache", str(cache), "--inputs",
-                       str(inputs), "--factors", "w_meta", "--quick", "--scheduler", address])
-            assert rc == 0
-            return json.loads((out / "results" / "robustness_runs.json").read_text())
-        with make_executor(2) as ex:
-            return run_robustness(processed, out, cache, inputs, ["w_meta"], workers=2, quick=True,
-                                  executor=ex, progress=False)["runs"]
+        where = (["--scheduler", request.getfixturevalue("cluster")[0]] if request.param == "scheduler"
+                 else ["--jobs", "2"])
+        rc = main(["--processed", str(processed), "--out", str(out), "--cache", str(cache), "--inputs",
+                   str(inputs), "--factors", "w_meta", "--quick", *where])
+        assert rc == 0
+        return json.loads((out / "results" / "robustness_runs.json").read_text())
     return run
 
 
@@ -122,7 +117,7 @@ def test_a_reduced_sweep_through_the_executor(virtual_lab, run_quick, tmp_path):
 
 
 def test_an_input_factor_runs_on_the_prepared_trials(virtual_lab, sweep_cache, tmp_path, monkeypatch):
-    """The input factors come from pipelines.study.robustness_inputs (another part of issue 13): a
+    """The input factors come from pipelines.study.robustness_inputs: a
     stand-in that copies the trials unchanged checks the wiring (the default value uses the
     study's own trials, the other value the prepared folder; both costs are solved at each)."""
     from pipelines.study.robustness import run_robustness

@@ -136,7 +136,7 @@ def test_virtual_lab_figure(lab, tmp_path):
         assert 45 < g.crank_angle_deg[g.right_crank_torque_Nm.idxmax()] < 135
 
 
-# --- movement from measurement (issue 10) -----------------------------------------------------
+# --- movement from measurement --------------------------------------------------------------
 
 def test_committed_shapes_are_the_fit_of_the_real_recording():
     from pipelines.refit.lab_kinematics import fit

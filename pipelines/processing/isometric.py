@@ -1,4 +1,4 @@
-"""The simulated isometric ramp (study 2.5; SPEC 3) as a processed trial of the pedalling form.
+"""The simulated isometric ramp (study 2.5) as a processed trial of the pedalling form.
 
 Knee straight and ankle neutral (every coordinate at the neutral pose of the static trial),
 all velocities zero, for 1.5 s. An external force pushes the ball of the foot up (vertical, at

@@ -5,7 +5,7 @@ trials, calibrate the leg model, then for each pedalling trial run inverse kinem
 dynamics and muscle-tendon kinematics, choose the most representative whole crank cycle and
 resample it to the collocation grid. Writes per cyclist `<id>_model.json` and per trial
 `<id>_<condition>.csv` (the grid, SI units) and `.json` (what the optimal-control problem needs
-besides); the isometric task of SPEC 3 becomes `<id>_isometric.*` for the study's one cyclist.
+besides); the isometric task (study 2.5) becomes `<id>_isometric.*` for the study's one cyclist.
 A trial that fails is reported with its reason and the others go on. With `--truth`, compares
 with the virtual lab's truth and writes `--validation` (CSV, one row per trial).
 """

@@ -21,7 +21,7 @@ GAP_SPLINE_SUPPORT = 10
 SHOE_MASS_KG = 0.30    # typical road cycling shoe
 PEDAL_MASS_KG = 0.15   # typical road pedal body, at the spindle
 
-# --- Reference model (SPEC 3) -----------------------------------------------------------------
+# --- Reference model ------------------------------------------------------------------------
 #: the OpenSim reference model: reference_data/ in the repository, or $REFERENCE_DATA
 REFERENCE_MODEL = reference_model()
 #: bodies of the reference model that make up the pipeline's three segments
@@ -52,7 +52,7 @@ IK_TOL_RAD = 1e-10     # Gauss-Newton stops when no coordinate moves more than t
 #: forward finite-difference intervals of the optimal-control problem (study 2.7)
 NODES = 50
 
-# --- The isometric task (study 2.5; SPEC 3) ---------------------------------------------------
+# --- The isometric task (study 2.5) -----------------------------------------------------------
 ISOMETRIC_DURATION_S = 1.5
 #: peak plantarflexor force as a fraction of the two fibres' combined F0
 ISOMETRIC_PEAK_FRACTION = 0.8
@@ -133,10 +133,10 @@ OPENSIM_LOAD_PREFIXES = {"right": (("forceRight", "pointRight"), ("ground_force_
                          "left": (("forceLeft", "pointLeft"), ("ground_force_l_v", "ground_force_l_p"))}
 #: the steady part of a trial: the longest run of consecutive whole cycles whose cadences stay
 #: within this fraction of the run's first cycle (a sprint starts from rest and ends coasting;
-#: 10 % is the tolerance the issue sets for a label check, used here for the same reason)
+#: 10 %, the tolerance of the label check (LABEL_TOLERANCE), for the same reason)
 STEADY_CADENCE_TOLERANCE = 0.10
 #: a subject file's cadence or torque label that disagrees with the measured value by more than
-#: this fraction gets a warning (issue 10)
+#: this fraction gets a warning
 LABEL_TOLERANCE = 0.10
 #: Drillis & Contini (1966), as tabulated by Winter (2009, Biomechanics and Motor Control of Human
 #: Movement, Fig. 4.1): shoulder (acromion) height is 0.818 of stature. The route estimates a

@@ -37,6 +37,9 @@ class Implausible(ValueError):
                  if finding.check in OVERRIDABLE else "")
         super().__init__(finding.message + extra)
 
+    def __reduce__(self):  # picklable, so it crosses from a process of its own (OpenSim's) intact
+        return type(self), (self.finding,)
+
 
 @dataclass
 class Checks:

@@ -1,4 +1,4 @@
-"""The study's pedalling conditions (study 2.5; SPEC 2), and how trials are named after them."""
+"""The study's pedalling conditions (study 2.5), and how trials are named after them."""
 from __future__ import annotations
 
 import math

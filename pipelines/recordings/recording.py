@@ -26,6 +26,9 @@ class RecordingError(ValueError):
         self.path, self.problem, self.fix = str(path), problem, fix
         super().__init__(f"{path}: {problem}" + (f". {fix}" if fix else ""))
 
+    def __reduce__(self):  # picklable, so it crosses from a process of its own (OpenSim's) intact
+        return type(self), (self.path, self.problem, self.fix)
+
 
 @dataclass
 class Recording:

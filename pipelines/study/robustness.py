@@ -44,11 +44,11 @@ from pipelines.study.batch import Job, run_batch, study_jobs
 from pipelines.study.findings import recruitment_order
 from pipelines.study.run import reference_job, reference_trial, rule_from_row
 
-#: w_meta values (w_act = 1 - w_meta): from the issue's "about 0.5" up to 0.99, dense near 1,
+#: w_meta values (w_act = 1 - w_meta): from equal weights (0.5) up to 0.99, dense near 1,
 #: where the study's constraint (metabolic share > 0.7 in every simulation) is met
 W_META_VALUES = (0.5, 0.7, 0.9, 0.95, 0.97, 0.98, 0.985, 0.99)
-#: lengthening floor of the metabolic curve, fractions of phi(0); the issue asks for 0.3, 0.5 and
-#: 1.0, but the C2 tail joined to Minetti's slope at v = 0 must fall from phi(0), so 1.0 cannot be
+#: lengthening floor of the metabolic curve, fractions of phi(0), from 0.3 up to
+#: lengthening as dear as isometric (1.0), but the C2 tail joined to Minetti's slope at v = 0 must fall from phi(0), so 1.0 cannot be
 #: represented; 0.99 stands for it (lengthening as dear as isometric to within 1 %; the tail then
 #: falls to it within a few hundredths of V0), docs/modelling-choices.md
 META_ECC_FLOORS = (0.3, 0.5, 0.7, 0.9, 0.99)

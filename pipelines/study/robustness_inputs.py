@@ -46,7 +46,7 @@ from pipelines.runtime.atomic import write_text_atomic
 #: the sweep values, deg for the ranges and grid intervals for the mesh; each is named with its
 #: source in docs/modelling-choices.md ("Robustness sweeps: input values")
 INPUT_FACTORS: dict[str, tuple[float, ...]] = {
-    # 20: the lower end; 24 and 26.9: submaximal seated cycling (Ericson et al. 1988;
+    # 20: the low end of the measured ranges; 24 and 26.9: submaximal seated cycling (Ericson et al. 1988;
     # Yum et al. 2021: the lab's default draw lies between them); 33: half-way to the sprint;
     # 40, 45, 50: the real seated sprint's 40-50 (reference_data/wilkinson-seated-sprint: 50)
     "ankle_range_deg": (20.0, 24.0, 26.9, 33.0, 40.0, 45.0, 50.0),

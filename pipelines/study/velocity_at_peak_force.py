@@ -1,7 +1,7 @@
 """The plantarflexor's fibre velocity where the pedal force peaks, per processed trial.
 
 Whether gasmed_r's fibres shorten or lengthen while the pedal force is high decides much of the
-fibre-type question (issue 10): a real seated cyclist's gasmed muscle-tendon unit shortens there.
+fibre-type question: a real seated cyclist's gasmed muscle-tendon unit shortens there.
 For each processed pedalling trial (data/processed, any cyclist, virtual or real) this takes the
 collocation node where the magnitude of the pedal's force on the foot is greatest and reports, at
 that node, the crank angle, the force, gasmed_r's muscle-tendon velocity and its fibre velocity

@@ -88,7 +88,7 @@ ANKLE_MID = math.radians(0.5 * sum(ERICSON_1988_DEG["ankle_dorsiflexion"]))
 #: of pedalling rate, and workload effects of about 2 degrees without a direction we could use
 
 #: hip joint centre sway on the saddle (amplitude per axis, m) at once and twice the crank
-#: frequency, and thigh axial rotation (rad): small, as SPEC 2 asks
+#: frequency, and thigh axial rotation (rad): small
 HIP_SWAY_M = (0.004, 0.003, 0.002)
 HIP_ROTATION_AMPLITUDE = math.radians(2.0)
 #: fluctuation of crank angular velocity at twice the crank frequency (two power strokes),
@@ -99,9 +99,9 @@ HIGH_TORQUE_NM = 30.0
 # --- Trials and instruments -------------------------------------------------------------------
 MARKER_RATE_HZ = 100.0                  # study 2.5 (Optotrak)
 ANALOG_RATE_HZ = 2000.0                 # study 2.5 (Powerforce pedals)
-CYCLES_PER_TRIAL = 10                   # at least 8 whole cycles (SPEC 2)
+CYCLES_PER_TRIAL = 10                   # at least 8 whole cycles
 STATIC_DURATION_S = 2.0
-MARKER_NOISE_M = 0.0005                 # SPEC 2 (0.5 mm)
+MARKER_NOISE_M = 0.0005                 # 0.5 mm
 MARKER_PLACEMENT_SD_M = 0.005           # where the marker lands relative to the nominal spot
 GAPS_PER_TRIAL = 3
 GAP_FRAMES = (3, 10)                    # 30-100 ms: short enough for a spline gap filler
