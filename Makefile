@@ -43,7 +43,7 @@ reproduce: setup
 # JOBS=N sets the workers, SCHEDULER=ADDRESS an existing cluster
 robustness: setup
 	@[ -n "$$(ls data/processed/*/*.csv 2>/dev/null)" ] || $(PY) -m pipelines.reproduce
-	$(PY) -m pipelines.study.robustness $(if $(JOBS),--jobs $(JOBS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
+	$(PY) -m pipelines.robustness $(if $(JOBS),--jobs $(JOBS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 clean:
 	rm -rf $(VENV) $(PYOMO_DIR)
