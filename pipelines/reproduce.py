@@ -136,7 +136,7 @@ def _start_real_cyclist(args: argparse.Namespace):
     """The real cyclist (reference_data/wilkinson-seated-sprint, OpenSim route) beside the cohort,
     unless --raw already holds a cyclist of that id: (id, folder, Future of its Report) or None."""
     import json
-    from pipelines.processing.process import process_cyclist_folder
+    from pipelines.processing.process import Options, process_cyclist_folder
     from pipelines.runtime.own_process import start_in_own_process
     folder = args.real_cyclist
     if folder is None:
@@ -148,7 +148,8 @@ def _start_real_cyclist(args: argparse.Namespace):
     sid = json.loads(subject.read_text())["id"]
     if (args.raw / sid).is_dir():
         return None
-    return sid, folder, start_in_own_process(process_cyclist_folder, Path(folder), args.processed)
+    options = Options(allow=frozenset(args.allow), rotate_lab=args.rotate_lab)
+    return sid, folder, start_in_own_process(process_cyclist_folder, Path(folder), args.processed, options)
 
 
 def _finish_real_cyclist(args: argparse.Namespace, started) -> dict[str, str]:

@@ -377,7 +377,8 @@ def test_every_row_has_its_test():
     import re
     doc = (Path(__file__).resolve().parents[1] / "docs" / "bad-input.md").read_text()
     rows = [ln for ln in doc.splitlines() if ln.startswith("| ") and not ln.startswith("| input")]
-    here = "".join(Path(__file__).with_name(f).read_text() for f in ("test_bad_input.py", "test_batch.py", "test_dask.py"))
+    here = "".join(Path(__file__).with_name(f).read_text()
+                   for f in ("test_bad_input.py", "test_bad_opensim_input.py", "test_batch.py", "test_dask.py"))
     for row in rows:
         names = re.findall(r"`(test_\w+)`", row.rsplit("|", 2)[-2])
         assert names, f"row without a test: {row}"

@@ -16,34 +16,13 @@ from pipelines.processing.opensim_route import (choose_steady_cycle, id_agreemen
 from pipelines.processing.trial import TrialError
 from pipelines.recordings import RecordingError
 from pipelines.recordings.opensim_files import read_storage, write_storage
-from pipelines.recordings.reference_data import real_cyclist_dir
 from pipelines.recordings.subject import read_subject
 
 # OpenSim runs in a process of its own (the in_opensim fixture): this one solves with casadi
 
-REAL = real_cyclist_dir()
+from real_recording import IK, LOADS, MODEL, REAL, WINDOW_S, copy_real_recording as _folder, cut as _cut  # noqa: E402, F401
+
 ROOT = Path(__file__).resolve().parents[1]
-IK, LOADS, MODEL = "s01c0101_inverseKinematics.mot", "s01c0101_externalLoads.mot", "s01_modelScaled.osim"
-#: a few steady cycles of the sprint (about 120 rpm there): keeps the test short
-WINDOW_S = (3.0, 5.2)
-
-
-def _cut(src: Path, dst: Path, window=WINDOW_S) -> None:
-    """A storage file restricted to a time window, header kept."""
-    lines = src.read_text().splitlines()
-    end = next(i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader")
-    keep = [ln for ln in lines[end + 2:] if ln.strip() and window[0] <= float(ln.split()[0]) <= window[1]]
-    dst.write_text("\n".join(lines[:end + 2] + keep) + "\n")
-
-
-def _folder(tmp: Path, window=WINDOW_S) -> Path:
-    d = tmp / "W01"
-    d.mkdir(parents=True)
-    _cut(REAL / IK, d / IK, window)
-    _cut(REAL / LOADS, d / LOADS, window)
-    shutil.copy(REAL / MODEL, d / MODEL)
-    shutil.copy(REAL / "W01_subject.json", d / "W01_subject.json")
-    return d
 
 
 def process_first_trial(subject_file: Path):

@@ -14,6 +14,7 @@ from pipelines.processing.calibration import save_model
 from pipelines.processing.outputs import Report, add_ankle_checks, write_trial
 from pipelines.processing.trial import TrialError, grid_table
 from pipelines.recordings import RecordingError
+from pipelines.recordings.checks import Checks
 from pipelines.recordings.subject import Subject
 
 
@@ -33,12 +34,14 @@ def trial_meta(subject: Subject, trial, route, index: int, bounds, measured: dic
             "model_file": f"{subject.id}_model.json", "opensim_route": route.info}
 
 
-def process_opensim_subject(subject: Subject, out: Path, nodes: int = P.NODES) -> Report:
+def process_opensim_subject(subject: Subject, out: Path, nodes: int = P.NODES,
+                            allow: frozenset[str] = frozenset()) -> Report:
     """Every trial of an OpenSim-route cyclist, written into `out` (the cyclist's folder); what
     was processed and what failed, in a Report. The leg model comes from the first trial's
     scaled model (`<id>_model.json`); a trial with another model file is refused (one cyclist,
-    one model). It imports OpenSim, whose bundled libcasadi clashes with casadi's, so
-    processing runs it in a process of its own (pipelines.runtime.own_process)."""
+    one model). `allow`: plausibility checks overridden on purpose (--allow), each recorded in
+    the trial's JSON and the report. It imports OpenSim, whose bundled libcasadi clashes with
+    casadi's, so processing runs it in a process of its own (pipelines.runtime.own_process)."""
     report = Report()
     from pipelines.processing.opensim_route import (choose_steady_cycle, id_agreement,
                                                     label_warnings, measured_condition,
@@ -53,8 +56,9 @@ def process_opensim_subject(subject: Subject, out: Path, nodes: int = P.NODES) -
     for trial in subject.pedalling:
         name = f"{sid}_{trial.label}"
         t0 = time.perf_counter()
+        checks = Checks(allow)
         try:
-            route = process_opensim_trial(subject, trial)
+            route = process_opensim_trial(subject, trial, checks)
             t0 = report.timed("OpenSim route", t0)
             index, bounds = choose_steady_cycle(route, str(subject.folder / trial.loads))
             measured = measured_condition(route, bounds)
@@ -69,10 +73,13 @@ def process_opensim_subject(subject: Subject, out: Path, nodes: int = P.NODES) -
                 save_model(route.model, out / f"{sid}_model.json")
                 saved = True
             grid = grid_table(route.tk, route.model, bounds, nodes)
-            meta = trial_meta(subject, trial, route, index, bounds, measured, nodes) | {"warnings": warnings}
+            meta = trial_meta(subject, trial, route, index, bounds, measured, nodes) | {
+                "warnings": warnings, "checks_overridden": [f"{f.check}: {f.message}" for f in checks.overridden]}
             meta = add_ankle_checks(meta, grid, out / f"{name}.csv", P.OPENSIM_ANKLE_SUPPORT)
             write_trial(out, name, grid, meta)
             report.processed.append(name)
+            report.warnings += [f"{sid}: check {f.check} overridden (--allow {f.check}): {f.message}"
+                                for f in checks.overridden]
             report.timed("cycle + write", t0)
         except (RecordingError, TrialError, ValueError, np.linalg.LinAlgError, RuntimeError) as exc:
             report.failed[name] = str(exc)

@@ -44,6 +44,7 @@ from scipy.interpolate import CubicSpline
 from model.defaults import GASMED, TIBANT
 from model.leg import Leg, forward_kinematics, rot
 from pipelines.recordings.crank import CrankCircle, crank_torque, cycle_cadence_and_torque, fit_crank_circle
+from pipelines.processing import plausibility as PL
 from pipelines.processing import settings as P
 from pipelines.processing.calibration import SubjectModel
 from pipelines.processing.filtering import lowpass
@@ -52,6 +53,7 @@ from pipelines.processing.reference_model import load_reference_leg
 from pipelines.processing.trial import (TrialError, TrialKinematics, choose_cycle, label_warnings,  # noqa: F401
                                         whole_cycle_bounds)
 from pipelines.recordings.opensim_files import Storage, read_storage, write_storage
+from pipelines.recordings.checks import Checks
 from pipelines.recordings.recording import RecordingError
 from pipelines.recordings.subject import Subject, Trial
 
@@ -103,6 +105,9 @@ def read_opensim_trial(subject: Subject, trial: Trial) -> OpenSimTrial:
                              "in degrees", "export the coordinates again in degrees (inDegrees=yes)")
     loads = read_storage(folder / trial.loads, "check 'loads' of the trial in the subject file "
                          "(the external-loads .mot that OpenSim's inverse dynamics used)")
+    # a gap would end in a least-squares failure that names neither the file nor the rows
+    Checks().enforce(PL.check_missing_values(dict(zip(ik.labels, ik.data.T)), ik.time, str(ik.path)),
+                     PL.check_missing_values(dict(zip(loads.labels, loads.data.T)), loads.time, str(loads.path)))
     right = _prefixes(loads, "right")
     if right is None:
         raise RecordingError(loads.path, "no right-pedal force and point columns (looked for "
@@ -318,16 +323,30 @@ def _turning(point: np.ndarray, where: Path) -> CrankCircle:
     return circle
 
 
-def process_opensim_trial(subject: Subject, trial: Trial) -> RouteResult:
+def process_opensim_trial(subject: Subject, trial: Trial, checks: Checks | None = None) -> RouteResult:
+    """The route for one trial (module docstring), with every plausibility check of the other
+    routes that its data allow (pipelines.processing.plausibility; `checks` applies them:
+    Checks(allow) for overrides): missing values, the joint angles' unit, sign and range, the
+    pedal's point on the right foot (frame, side), its load, the force's sign and the crank."""
+    checks = checks or Checks()
     ot = read_opensim_trial(subject, trial)
     loaded = _load_model(ot.model_path)  # one model for coordinates, muscles, anthropometry, poses
     coords = model_coordinates(ot, loaded[1])
+    angles = {"knee_flexion": coords[P.OPENSIM_KNEE], "ankle_dorsiflexion": coords[P.OPENSIM_ANKLE],
+              "hip_flexion": coords.get("hip_flexion_r", np.zeros(1))}
+    checks.enforce(PL.check_joint_angles(angles, str(ot.ik.path), unit="deg"))
     t = ot.ik.time
     rate = 1.0 / float(np.mean(np.diff(t)))
     at = lambda x: np.stack([np.interp(t, ot.loads.time, x[:, i]) for i in range(3)], 1)  # noqa: E731
     force = lowpass(at(_xyz(ot.loads, ot.right[0])), rate)
     point = lowpass(at(_xyz(ot.loads, ot.right[1])), rate)
     where = ot.loads.path
+    # from the model's default state, before poses_in_ground moves it through the trial
+    mv, anth = muscle_values(ot.model_path, loaded), model_anthropometry(ot.model_path, loaded)
+    pg = poses_in_ground(ot, coords, loaded)
+    other = pg["frames"].get("other_foot", (None, None))[1]
+    checks.enforce(PL.check_pedal_on_the_foot(point, pg["frames"]["foot"][1], other, force, f"{where} with {ot.ik.path.name}"),
+                   PL.check_pedal_load(force, anth["mass_kg"], str(where)))
     # crank: fit on the whole trial, find the steady part, refit there
     circle = _turning(point, where)
     cycles, _ = steady_part(circle.angle(point), t)
@@ -341,9 +360,14 @@ def process_opensim_trial(subject: Subject, trial: Trial) -> RouteResult:
         raise TrialError(f"{where}: no whole crank cycle in the steady part")
     steady = (cycles[0][0], cycles[-1][1])
     sel = (t >= steady[0] - 2 / rate) & (t <= steady[1] + 2 / rate)
-    # from the model's default state, before poses_in_ground moves it through the trial
-    mv, anth = muscle_values(ot.model_path, loaded), model_anthropometry(ot.model_path, loaded)
-    pg = poses_in_ground(ot, coords, loaded)
+    tau_right = crank_torque(force, point, circle)
+    m = PL.measure_crank(point[sel], t[sel], PL.LAB_AXES["up"], tau_right[sel] / circle.radius, t[sel])
+    checks.enforce(
+        PL.check_power_sign(m, "positive (the pedal's force on the foot drives the crank forward)",
+                            "the force looks like the foot's on the pedal; OpenSim's external loads "
+                            "are the pedal's force on the foot: flip the force columns' sign", str(where)),
+        PL.check_crank_radius(m, subject.crank_length, str(where)) if np.isfinite(subject.crank_length)
+        else PL.check_crank_radius_range(m, str(where)))
     q, leg, spread = project_leg(pg["frames"], coords[P.OPENSIM_KNEE], coords[P.OPENSIM_ANKLE],
                                  point, force, ot.model_path, sel)
     spline = CubicSpline(t, q)
@@ -352,7 +376,7 @@ def process_opensim_trial(subject: Subject, trial: Trial) -> RouteResult:
     tk = TrialKinematics(time=t, q=q, qd=qd, qdd=qdd, crank_angle=theta, circle=circle,
                          force_on_foot=force, spindle=forward_kinematics(q, leg).spindle, Q=Q,
                          marker_rms=np.zeros(len(t)))
-    torque = crank_torque(force, point, circle)
+    torque = tau_right
     if ot.left is not None:
         f_l = lowpass(at(_xyz(ot.loads, ot.left[0])), rate)
         p_l = lowpass(at(_xyz(ot.loads, ot.left[1])), rate)

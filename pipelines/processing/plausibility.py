@@ -229,19 +229,27 @@ def check_cadence(m: CrankMeasurement, cadence_rpm: float, label: str, where: st
                    "subject file")
 
 
+def check_power_sign(m: CrankMeasurement, expected: str, fix: str, where: str) -> Finding | None:
+    """The recorded leg drives the crank: its mean crank power over the whole revolutions is
+    positive (a pedalling cyclist's is, whatever the load); negative is a reversed force."""
+    if not (np.isfinite(m.mean_power_w) and m.mean_power_w < 0):
+        return None
+    return Finding("force-sign", where, f"mean crank power of the recorded leg is "
+                   f"{m.mean_power_w:.0f} W (torque {m.mean_torque_nm:.1f} N m)", expected, fix)
+
+
 def check_power(m: CrankMeasurement, torque_nm: float, power_w: float, label: str,
                 where: str) -> Finding | None:
     """Sign and size of the recorded leg's crank power and torque against the label (both legs):
     a negative mean is a reversed channel; a factor is a force-unit slip."""
     if not (np.isfinite(m.mean_power_w) and np.isfinite(m.mean_torque_nm)):
         return None
-    if m.mean_power_w < 0:
-        return Finding("force-sign", where, f"mean crank power of the recorded leg is "
-                       f"{m.mean_power_w:.0f} W (torque {m.mean_torque_nm:.1f} N m)",
-                       f"about +{power_w / 2:.0f} W (half of the label's {power_w:g} W)",
-                       "the normal pedal force has the wrong sign (it must be positive when it "
-                       "drives the crank forward): flip the channel's sign in the export or the "
-                       "amplifier settings")
+    sign = check_power_sign(m, f"about +{power_w / 2:.0f} W (half of the label's {power_w:g} W)",
+                            "the normal pedal force has the wrong sign (it must be positive when it "
+                            "drives the crank forward): flip the channel's sign in the export or the "
+                            "amplifier settings", where)
+    if sign:
+        return sign
     lo, hi = P.POWER_RATIO_RANGE
     for what, measured, label_value, unit in (("power", m.mean_power_w, power_w, "W"),
                                               ("torque", m.mean_torque_nm, torque_nm, "N m")):
@@ -366,3 +374,114 @@ def check_ik_residual(rms_by_marker: dict[str, float], where: str) -> Finding | 
                    "calibrated leg puts it", f"under {_fmt_mm(P.IK_MAX_MARKER_RMS_M)}",
                    f"check {worst}'s label in this trial (swapped with another marker?) and "
                    "that it did not move on the skin")
+
+
+# --- every route: the leg's joint angles and the pedal's load -------------------------------------
+
+def check_joint_angles(angles_rad: dict[str, np.ndarray], where: str, unit: str = "deg") -> Finding | None:
+    """The leg's joint angles (rad, OpenSim's convention: hip and knee flexion, ankle
+    dorsiflexion positive) inside their anatomical ranges (settings.JOINT_RANGES_DEG), with the
+    knee moving as pedalling moves it (settings.MIN_KNEE_RANGE_DEG). A knee that hardly moves
+    but would at 180/pi times its values is radians under a degrees header (`unit`: what the
+    file declared); a joint whose values, negated, fit its range has the opposite sign
+    convention; anything else is a range to check (overridable: `--allow joint-range`)."""
+    knee = np.degrees(angles_rad["knee_flexion"])
+    knee_range = float(np.ptp(knee))
+    if knee_range < P.MIN_KNEE_RANGE_DEG:
+        scaled = knee_range * 180.0 / math.pi
+        if unit == "deg" and scaled >= P.MIN_KNEE_RANGE_DEG:
+            return Finding("angle-units", where, f"the knee's flexion moves by {knee_range:.3g} deg over "
+                           f"the trial ({180 / math.pi:.1f} times that, {scaled:.0f} deg, would be a "
+                           "pedalling knee's)", f"at least {P.MIN_KNEE_RANGE_DEG:g} deg",
+                           "the angles look like radians under a header that declares degrees: "
+                           "export them in degrees, or declare radians (inDegrees=no) and convert")
+        return Finding("joint-range", where, f"the knee's flexion moves by {knee_range:.3g} deg",
+                       f"at least {P.MIN_KNEE_RANGE_DEG:g} deg (pedalling)",
+                       "check that this is a pedalling trial and that the knee column is the knee's")
+    for joint, (lo, hi) in P.JOINT_RANGES_DEG.items():
+        x = np.degrees(angles_rad[joint])
+        a, b = float(np.min(x)), float(np.max(x))
+        if lo <= a and b <= hi:
+            continue
+        name = joint.replace("_", " ")
+        if lo <= -b and -a <= hi:
+            return Finding("joint-sign", where, f"the {name} runs from {a:.0f} to {b:.0f} deg",
+                           f"{lo:g} to {hi:g} deg ({name} positive, OpenSim's convention)",
+                           f"its sign is the opposite of OpenSim's: flip it in the export (or the "
+                           "model's coordinate) and run again")
+        return Finding("joint-range", where, f"the {name} runs from {a:.0f} to {b:.0f} deg",
+                       f"{lo:g} to {hi:g} deg (the reference model's range)",
+                       "check the coordinate's column, unit and sign convention")
+    return None
+
+
+def check_pedal_load(force_on_foot: np.ndarray, mass_kg: float, where: str) -> Finding | None:
+    """The pedal's channels carry a pedalling load: a peak force of at least
+    settings.PEDAL_MIN_PEAK_FORCE_BW body weights."""
+    from model.leg import GRAVITY
+    peak = float(np.nanmax(np.linalg.norm(force_on_foot, axis=1)))
+    weight = mass_kg * float(np.linalg.norm(GRAVITY))
+    if peak >= P.PEDAL_MIN_PEAK_FORCE_BW * weight:
+        return None
+    return Finding("pedal-load", where, f"the right pedal's force peaks at {peak:.3g} N "
+                   f"({peak / weight:.2g} of the cyclist's {weight:.0f} N weight)",
+                   f"at least {P.PEDAL_MIN_PEAK_FORCE_BW:g} body weights",
+                   "its channels carry no load: export the right pedal's force (check the columns' "
+                   "names and that the pedal was recording)")
+
+
+def check_pedal_on_the_foot(point: np.ndarray, foot: np.ndarray, other_foot: np.ndarray | None,
+                            force_on_foot: np.ndarray, where: str) -> Finding | None:
+    """The right pedal's point of application (n, 3) stays on the right foot: within
+    settings.PEDAL_POINT_MAX_FROM_FOOT_M of where the kinematics put the foot (n, 3) at 95 % of
+    the frames. Otherwise the loads belong to the other foot (nearer `other_foot`), or are in
+    another frame than the kinematics (the mean force on the foot, which points up while
+    pedalling, says which axis the loads take for vertical)."""
+    d = np.linalg.norm(point - foot, axis=1)
+    far = float(np.nanpercentile(d, 95))
+    if far <= P.PEDAL_POINT_MAX_FROM_FOOT_M:
+        return None
+    measured = (f"the right pedal's point of application is {float(np.nanmedian(d)):.2f} m from the "
+                f"right foot (median; {far:.2f} m at the 95th percentile)")
+    expected = f"within {P.PEDAL_POINT_MAX_FROM_FOOT_M:g} m of it over the whole trial"
+    if other_foot is not None and np.nanmedian(np.linalg.norm(point - other_foot, axis=1)) < np.nanmedian(d):
+        return Finding("side", where, measured + ", nearer the left foot", expected,
+                       "the legs' coordinates look exchanged (the _r columns hold the left leg's) or "
+                       "the loads' sides are: export each leg's coordinates under its own names and "
+                       "the right pedal's loads as the right foot's")
+    up = np.nanmean(force_on_foot, axis=0)
+    vertical = describe_axis(up / np.linalg.norm(up)) if np.all(np.isfinite(up)) and np.linalg.norm(up) > 0 else "unknown"
+    return Finding("loads-frame", where, measured + f"; the loads' mean force on the foot points {vertical}",
+                   expected + ", with the mean force pointing up (+y, OpenSim's ground)",
+                   "the loads look expressed in another frame than the kinematics (another vertical "
+                   "or forward axis): export them in the IK's ground frame")
+
+
+def check_missing_values(columns: dict[str, np.ndarray], time: np.ndarray, where: str) -> Finding | None:
+    """Every value of the columns is a number: the first column with a gap, and its rows."""
+    for name, x in columns.items():
+        bad = ~np.isfinite(np.asarray(x, dtype=float))
+        if not bad.any():
+            continue
+        rows = np.flatnonzero(bad)
+        runs = np.split(rows, np.flatnonzero(np.diff(rows) > 1) + 1)
+        first = runs[0]
+        return Finding("missing-values", where,
+                       f"column {name} has no value at {len(rows)} rows, first at rows "
+                       f"{first[0] + 1}-{first[-1] + 1} ({time[first[0]]:.3f}-{time[first[-1]]:.3f} s)"
+                       + (f" and in {len(runs) - 1} more runs" if len(runs) > 1 else ""),
+                       "a number in every row", "fill the gap (OpenSim's IK or the loads' export), "
+                       "or cut the trial to the rows that have values")
+    return None
+
+
+def check_crank_radius_range(m: CrankMeasurement, where: str) -> Finding | None:
+    """Without a crank length in the subject file: the fitted crank radius is a crank's
+    (settings.SUBJECT_RANGES["crank_length"])."""
+    lo, hi, _ = P.SUBJECT_RANGES["crank_length"]
+    if lo <= m.radius_m <= hi:
+        return None
+    return Finding("marker-units", where, f"the crank radius fitted to the right pedal's points of "
+                   f"application is {_fmt_mm(m.radius_m)}", f"{_fmt_mm(lo)} to {_fmt_mm(hi)} (cranks sold)",
+                   "check the points' unit (metres in an OpenSim loads file) and that they are the "
+                   "pedal's, or give crank_length_mm in the subject file if the crank is unusual")

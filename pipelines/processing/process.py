@@ -219,7 +219,7 @@ def process_subject(folder: Path, out: Path, ms: MarkerSet, report: Report,
         if subject.opensim_only:  # OpenSim route: IK + loads + scaled model, no static trial
             from pipelines.processing.opensim_cyclist import process_opensim_subject
             from pipelines.runtime.own_process import in_own_process
-            report.merge(in_own_process(process_opensim_subject, subject, stage, nodes))
+            report.merge(in_own_process(process_opensim_subject, subject, stage, nodes, options.allow))
         else:
             _process_subject(subject, subject_file, stage, ms, report, truth, options, nodes)
     except Exception as exc:  # noqa: BLE001 - one cyclist's fault never ends the run
@@ -302,7 +302,10 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
         n_overridden = len(checks.overridden)
         try:
             tk = process_recording(rec, model, ms, rec.path, cleaned.get(label))
-            checks.enforce(PL.check_ik_residual(tk.marker_rms_by_name, rec.path))
+            checks.enforce(PL.check_ik_residual(tk.marker_rms_by_name, rec.path),
+                           PL.check_joint_angles({"hip_flexion": tk.q[:, 3], "knee_flexion": tk.q[:, 6],
+                                                  "ankle_dorsiflexion": tk.q[:, 7]}, rec.path, unit="rad"),
+                           PL.check_pedal_load(tk.force_on_foot, subject.mass, rec.path))
             t0 = report.timed("IK + ID", t0)
             index, bounds = choose_cycle(tk, rec.path)
             grid = grid_table(tk, model, bounds, nodes)
@@ -434,10 +437,10 @@ def main(argv=None) -> int:
     return 1 if report.failed else 0
 
 
-def process_cyclist_folder(folder: Path, out: Path) -> Report:
+def process_cyclist_folder(folder: Path, out: Path, options: Options = Options()) -> Report:
     """Process one cyclist's folder (the real cyclist beside the virtual cohort); the Report."""
     report = Report()
-    process_subject(Path(folder), out, load_marker_set(), report, folder_named_by_id=False)
+    process_subject(Path(folder), out, load_marker_set(), report, options=options, folder_named_by_id=False)
     for w in report.warnings:
         print(f"WARNING {w}", file=sys.stderr)
     for name, why in report.failed.items():

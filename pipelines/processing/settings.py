@@ -121,10 +121,34 @@ LAB_AXIS_TOLERANCE_DEG = 30.0
 #: fit to about 0.4 mm, so 20 mm means a swapped label, a marker that fell off or a wrong set
 IK_MAX_MARKER_RMS_M = 0.020
 
+#: the leg's joint angles, deg, in OpenSim's convention (hip and knee flexion and ankle
+#: dorsiflexion positive), on every route: the reference model's coordinate ranges
+#: (LaiUhlrich2022.osim: hip flexion -30 to 120, knee 0 to 140, ankle -50 to 50), widened by 10
+#: degrees for the inverse kinematics' noise. A reversed sign puts the knee's whole cycle below
+#: zero; the virtual lab's cyclists (hip 35 to 92, knee 44 to 127, ankle -3 to 23) and the real
+#: seated sprint (29 to 89, 29 to 121, -26 to 30) sit far inside
+JOINT_RANGES_DEG = {"hip_flexion": (-40.0, 130.0), "knee_flexion": (-10.0, 150.0),
+                    "ankle_dorsiflexion": (-60.0, 60.0)}
+#: the least knee flexion range over a pedalling trial, deg. A crank of at least 140 mm moves the
+#: foot by 280 mm, and the knee by 80-83 degrees in the virtual lab and 92 in the real sprint;
+#: angles in radians read as degrees move it by under 3
+MIN_KNEE_RANGE_DEG = 30.0
+#: the right pedal's point of application, m from the foot (OpenSim's talus origin, where the
+#: model's forward kinematics puts it) that it must stay within at 95 % of the frames: it lies
+#: under the forefoot, 0.14-0.16 m from the talus in the real sprint, in a foot about 0.26 m
+#: long (de Leva 1996: 0.15 of stature); the other foot, the other pedal or another lab frame are
+#: a crank diameter (0.3 m and more) or a body height away
+PEDAL_POINT_MAX_FROM_FOOT_M = 0.25
+#: the pedal's peak force over a trial, as a fraction of body weight, below which its channels
+#: carry no load: the study's lightest condition (13 N m) peaks at 0.3-0.4 body weights in the
+#: virtual lab, the real sprint at 1.4; a dead or unplugged channel reads noise
+PEDAL_MIN_PEAK_FORCE_BW = 0.1
+
 # --- The OpenSim route (trials processed in OpenSim: IK .mot + external loads .mot + .osim) ---
 #: bodies and coordinates of the scaled model that the route maps onto the project's leg
 #: (Rajagopal et al. 2016 / LaiUhlrich2022 naming, which OpenCap and most cycling models share)
-OPENSIM_BODIES = {"thigh": "femur_r", "shank": "tibia_r", "foot": "talus_r", "loaded": "calcn_r"}
+OPENSIM_BODIES = {"thigh": "femur_r", "shank": "tibia_r", "foot": "talus_r", "loaded": "calcn_r",
+                  "other_foot": "talus_l"}
 OPENSIM_KNEE, OPENSIM_ANKLE = "knee_angle_r", "ankle_angle_r"
 OPENSIM_MUSCLES = ("gasmed_r", "tibant_r")
 #: the external-loads columns of the right and left pedal: force and point of application,

@@ -10,7 +10,7 @@ from typing import Sequence
 #: checks that a user may override on purpose (the data are unusual but right); the others are
 #: unit, sign, frame or file mix-ups that have a fix and are never waved through
 OVERRIDABLE = ("cadence", "power", "static-moves", "ik-residual", "segment-lengths", "subject-range",
-               "marker-labels")
+               "marker-labels", "joint-range")
 
 
 @dataclass(frozen=True)
