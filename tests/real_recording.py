@@ -5,7 +5,6 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import numpy as np
 
 from pipelines.recordings.opensim_files import read_storage, write_storage
 from pipelines.recordings.reference_data import real_cyclist_dir

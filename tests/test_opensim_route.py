@@ -2,7 +2,6 @@
 dynamics against OpenSim's InverseDynamicsTool on the scaled model, bad input, and a --raw folder
 holding only that cyclist through the whole reproduction."""
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -20,7 +19,7 @@ from pipelines.recordings.subject import read_subject
 
 # OpenSim runs in a process of its own (the in_opensim fixture): this one solves with casadi
 
-from real_recording import IK, LOADS, MODEL, REAL, WINDOW_S, copy_real_recording as _folder, cut as _cut  # noqa: E402, F401
+from real_recording import IK, LOADS, MODEL, REAL, copy_real_recording as _folder, cut as _cut  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 

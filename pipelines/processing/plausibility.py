@@ -407,7 +407,7 @@ def check_joint_angles(angles_rad: dict[str, np.ndarray], where: str, unit: str 
         if lo <= -b and -a <= hi:
             return Finding("joint-sign", where, f"the {name} runs from {a:.0f} to {b:.0f} deg",
                            f"{lo:g} to {hi:g} deg ({name} positive, OpenSim's convention)",
-                           f"its sign is the opposite of OpenSim's: flip it in the export (or the "
+                           "its sign is the opposite of OpenSim's: flip it in the export (or the "
                            "model's coordinate) and run again")
         return Finding("joint-range", where, f"the {name} runs from {a:.0f} to {b:.0f} deg",
                        f"{lo:g} to {hi:g} deg (the reference model's range)",
