@@ -60,7 +60,7 @@ def test_angles_in_radians_under_a_degrees_header(raw, tmp_path, capsys):
                 data[:, i] = np.radians(data[:, i])
     edit_storage(raw / "W01" / IK, to_radians)
     msg = assert_refused(raw, tmp_path, capsys, IK, "the knee's flexion moves by", "radians under a header")
-    assert "57.3 times that" in msg
+    assert "no angle exceeds pi deg (57.3 times that" in msg
 
 
 def test_knee_sign_opposite_to_opensims(raw, tmp_path, capsys):

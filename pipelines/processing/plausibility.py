@@ -380,24 +380,22 @@ def check_ik_residual(rms_by_marker: dict[str, float], where: str) -> Finding | 
 
 def check_joint_angles(angles_rad: dict[str, np.ndarray], where: str, unit: str = "deg") -> Finding | None:
     """The leg's joint angles (rad, OpenSim's convention: hip and knee flexion, ankle
-    dorsiflexion positive) inside their anatomical ranges (settings.JOINT_RANGES_DEG), with the
-    knee moving as pedalling moves it (settings.MIN_KNEE_RANGE_DEG). A knee that hardly moves
-    but would at 180/pi times its values is radians under a degrees header (`unit`: what the
-    file declared); a joint whose values, negated, fit its range has the opposite sign
-    convention; anything else is a range to check (overridable: `--allow joint-range`)."""
+    dorsiflexion positive) inside their anatomical ranges (settings.JOINT_RANGES_DEG). Read
+    from a file that declares degrees (`unit`), angles that are all under pi "degrees" while the
+    knee would move as a pedalling knee does (settings.MIN_KNEE_RANGE_DEG) at 180/pi times its
+    values are radians under a degrees header; a joint whose values, negated, fit its range has
+    the opposite sign convention; anything else is a range to check (overridable: `--allow
+    joint-range`)."""
     knee = np.degrees(angles_rad["knee_flexion"])
     knee_range = float(np.ptp(knee))
-    if knee_range < P.MIN_KNEE_RANGE_DEG:
-        scaled = knee_range * 180.0 / math.pi
-        if unit == "deg" and scaled >= P.MIN_KNEE_RANGE_DEG:
-            return Finding("angle-units", where, f"the knee's flexion moves by {knee_range:.3g} deg over "
-                           f"the trial ({180 / math.pi:.1f} times that, {scaled:.0f} deg, would be a "
-                           "pedalling knee's)", f"at least {P.MIN_KNEE_RANGE_DEG:g} deg",
-                           "the angles look like radians under a header that declares degrees: "
-                           "export them in degrees, or declare radians (inDegrees=no) and convert")
-        return Finding("joint-range", where, f"the knee's flexion moves by {knee_range:.3g} deg",
-                       f"at least {P.MIN_KNEE_RANGE_DEG:g} deg (pedalling)",
-                       "check that this is a pedalling trial and that the knee column is the knee's")
+    scaled = knee_range * 180.0 / math.pi
+    small = all(float(np.max(np.abs(np.degrees(a)))) < math.pi for a in angles_rad.values())
+    if unit == "deg" and small and scaled >= P.MIN_KNEE_RANGE_DEG:
+        return Finding("angle-units", where, f"the knee's flexion moves by {knee_range:.3g} deg over "
+                       f"the trial, and no angle exceeds pi deg ({180 / math.pi:.1f} times that, "
+                       f"{scaled:.0f} deg, would be a pedalling knee's)", f"at least {P.MIN_KNEE_RANGE_DEG:g} deg",
+                       "the angles look like radians under a header that declares degrees: "
+                       "export them in degrees, or declare radians (inDegrees=no) and convert")
     for joint, (lo, hi) in P.JOINT_RANGES_DEG.items():
         x = np.degrees(angles_rad[joint])
         a, b = float(np.min(x)), float(np.max(x))

@@ -129,9 +129,9 @@ IK_MAX_MARKER_RMS_M = 0.020
 #: seated sprint (29 to 89, 29 to 121, -26 to 30) sit far inside
 JOINT_RANGES_DEG = {"hip_flexion": (-40.0, 130.0), "knee_flexion": (-10.0, 150.0),
                     "ankle_dorsiflexion": (-60.0, 60.0)}
-#: the least knee flexion range over a pedalling trial, deg. A crank of at least 140 mm moves the
-#: foot by 280 mm, and the knee by 80-83 degrees in the virtual lab and 92 in the real sprint;
-#: angles in radians read as degrees move it by under 3
+#: the least knee flexion range over a pedalling trial, deg, for telling radians read as degrees
+#: (which move it by under 3) from a pedalling knee: a crank of at least 140 mm moves the foot by
+#: 280 mm, and the knee by 80-83 degrees in the virtual lab and 92 in the real sprint
 MIN_KNEE_RANGE_DEG = 30.0
 #: the right pedal's point of application, m from the foot (OpenSim's talus origin, where the
 #: model's forward kinematics puts it) that it must stay within at 95 % of the frames: it lies

@@ -68,7 +68,13 @@ _ENTRY_MODULES = ("pipelines.virtual_lab.record", "pipelines.processing.process"
 
 def variant_name(factor: str, value: float) -> str:
     """The folder name of a variant: `<factor>=<value>` (value as written, 26.9, 100)."""
-    return f"{factor}={float(value):g}"
+    return lab_variant_name({factor: value})
+
+
+def lab_variant_name(settings: dict[str, float]) -> str:
+    """The folder name of a variant of several settings: `<name>=<value>` joined by commas,
+    in name order."""
+    return ",".join(f"{k}={float(v):g}" for k, v in sorted(settings.items()))
 
 
 def _check(factor: str, value: float) -> None:
@@ -107,10 +113,10 @@ def code_version() -> str:
     return h.hexdigest()[:16]
 
 
-def _key(factor: str, value: float, seed: int, cyclists: list[str] | None) -> dict:
+def _key(settings: dict[str, float], seed: int, cyclists: list[str] | None) -> dict:
     from pipelines.virtual_lab.record import lab_version
-    return {"factor": factor, "value": float(value), "seed": int(seed), "cyclists": cyclists,
-            "lab_version": lab_version(), "code_version": code_version()}
+    return {"settings": {k: float(v) for k, v in sorted(settings.items())}, "seed": int(seed),
+            "cyclists": cyclists, "lab_version": lab_version(), "code_version": code_version()}
 
 
 def _stamped(folder: Path, key: dict) -> bool:
@@ -159,9 +165,20 @@ def _default_recording(root: Path, seed: int, cyclists: list[str] | None,
     return raw, time.perf_counter() - t0
 
 
-def _overrides(factor: str, value: float):
+#: the lab's movement settings a variant may set (deg, or deg per 20 rpm for the slopes), and the
+#: LabOverrides field each sets (in rad)
+LAB_SETTINGS = {"ankle_range_deg": "ankle_range", "knee_range_deg": "knee_range",
+                "ankle_phase_deg": "ankle_phase", "ankle_range_slope_deg": "ankle_range_slope",
+                "ankle_mid_slope_deg": "ankle_mid_slope"}
+
+
+def _overrides(settings: dict[str, float]):
     from pipelines.virtual_lab.cohort import LabOverrides
-    return LabOverrides(**{factor.removesuffix("_deg"): math.radians(value)})
+    unknown = set(settings) - set(LAB_SETTINGS)
+    if unknown:
+        raise ValueError(f"lab variant: unknown setting(s) {', '.join(sorted(unknown))}; the lab's "
+                         f"movement settings are {', '.join(LAB_SETTINGS)}")
+    return LabOverrides(**{LAB_SETTINGS[k]: math.radians(v) for k, v in settings.items()})
 
 
 def measure_achieved(processed: Path) -> dict[str, dict[str, float]]:
@@ -194,9 +211,11 @@ def _summary(trials: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]
     return out
 
 
-def _make_variant(factor: str, value: float, folder: Path, root: Path, seed: int,
+def _make_variant(settings: dict[str, float], folder: Path, root: Path, seed: int,
                   cyclists: list[str] | None, default_raw: Path | None) -> dict:
-    """Record (or find) and process one variant into `folder`; everything but the stamp."""
+    """Record (or find) and process one variant into `folder`; everything but the stamp.
+    `settings`: the lab's movement settings (LAB_SETTINGS), or {"nodes": n} alone: the default
+    recording on another grid."""
     from pipelines.processing.process import process_all
     from pipelines.processing.settings import NODES
     from pipelines.virtual_lab.record import STAMP as LAB_STAMP
@@ -204,13 +223,13 @@ def _make_variant(factor: str, value: float, folder: Path, root: Path, seed: int
     from pipelines.virtual_lab.cohort import cohort_ids
     seconds = {}
     t0 = time.perf_counter()
-    if factor == "nodes":
+    if "nodes" in settings:
         raw, seconds["record"] = _default_recording(root, seed, cyclists, default_raw)
-        nodes = int(value)
+        nodes = int(settings["nodes"])
     else:
         raw = folder / "raw"
-        record_cohort(raw, folder / "truth", seed, verbose=False,
-                      overrides=_overrides(factor, value), cyclists=cyclists)
+        record_cohort(raw, folder / "truth", seed, verbose=False, overrides=_overrides(settings),
+                      cyclists=cyclists)
         seconds["record"] = time.perf_counter() - t0
         nodes = NODES
     t1 = time.perf_counter()
@@ -219,9 +238,12 @@ def _make_variant(factor: str, value: float, folder: Path, root: Path, seed: int
     seconds["process"] = time.perf_counter() - t1
     trials = measure_achieved(folder / "processed")
     lab = json.loads((raw / LAB_STAMP).read_text())
-    result = {"factor": factor, "value": float(value), "seed": seed, "raw": str(raw),
-                "nodes": nodes, "summary": _summary(trials), "trials": trials,
-                "lab_bike_fit": lab.get("bike_fit", {}), "failed": report.failed}
+    result = {"settings": settings, "seed": seed, "raw": str(raw),
+              "nodes": nodes, "summary": _summary(trials), "trials": trials,
+              "lab_bike_fit": lab.get("bike_fit", {}), "failed": report.failed}
+    if len(settings) == 1:  # one factor's variant (the sweeps read these)
+        (factor, value), = settings.items()
+        result |= {"factor": factor, "value": float(value)}
     write_text_atomic(folder / ACHIEVED, json.dumps(result, indent=1, sort_keys=True) + "\n")
     return {"seconds": seconds, "processed": report.processed, "failed": report.failed}
 
@@ -238,10 +260,19 @@ def prepare_inputs(factor: str, value: float, root: Path, seed: int = 0, *,
     when the virtual lab made it at this version and seed (None: always record under root).
     Trials that processing refuses are listed in achieved.json ("failed") and left out."""
     _check(factor, value)
+    return prepare_variant({factor: value}, root, seed, cyclists=cyclists, default_raw=default_raw)
+
+
+def prepare_variant(settings: dict[str, float], root: Path, seed: int = 0, *,
+                    cyclists: Collection[str] | None = None,
+                    default_raw: Path | None = Path("data/raw")) -> Path:
+    """The processed trials of a variant of the lab's movement settings (LAB_SETTINGS, any
+    number of them: root/<name>=<value>,.../processed), or of the mesh ({"nodes": n}), made
+    unless its stamp matches; safe to call from parallel workers (a lock per variant)."""
     root = Path(root)
     ids = sorted(cyclists) if cyclists is not None else None
-    folder = root / variant_name(factor, value)
-    key = _key(factor, value, seed, ids)
+    folder = root / lab_variant_name(settings)
+    key = _key(settings, seed, ids)
     if _stamped(folder, key):
         return folder / "processed"
     with _locked(root / f".{folder.name}.lock"):
@@ -250,7 +281,7 @@ def prepare_inputs(factor: str, value: float, root: Path, seed: int = 0, *,
             if folder.exists():                # a stale or half-made variant: from scratch
                 shutil.rmtree(folder)
             folder.mkdir(parents=True)
-            info = _make_variant(factor, value, folder, root, seed, ids, default_raw)
+            info = _make_variant(dict(settings), folder, root, seed, ids, default_raw)
             info["seconds"]["total"] = time.perf_counter() - t0
             write_text_atomic(folder / STAMP, json.dumps({"key": key, **info}, indent=1) + "\n")
     return folder / "processed"

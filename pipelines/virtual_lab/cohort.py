@@ -28,6 +28,17 @@ class Cyclist:
     hip_offset: tuple[float, float, float]  # hip centre from the crank centre, m
     ankle_mid: float         # rad, mid-range of this cyclist's ankle dorsiflexion
     ankle_range: float       # rad, its range over the cycle
+    ankle_phase: float = S.ANKLE_PHASE              # rad of crank angle, the pattern's shift
+    ankle_range_slope: float = S.ANKLE_RANGE_SLOPE  # rad per 20 rpm above the reference cadence
+    ankle_mid_slope: float = S.ANKLE_MID_SLOPE      # rad per 20 rpm above the reference cadence
+
+    def ankle_at(self, cadence_rpm: float) -> tuple[float, float]:
+        """(mid-range, range) of the ankle pattern at a cadence (rad): with a slope, they change
+        by it per 20 rpm above settings.ANKLE_SLOPE_REFERENCE_RPM."""
+        if not (self.ankle_range_slope or self.ankle_mid_slope):
+            return self.ankle_mid, self.ankle_range
+        k = (cadence_rpm - S.ANKLE_SLOPE_REFERENCE_RPM) / 20.0
+        return self.ankle_mid + self.ankle_mid_slope * k, self.ankle_range + self.ankle_range_slope * k
 
 
 @dataclass(frozen=True)
@@ -41,10 +52,17 @@ class LabOverrides:
     knee_range: rad, the knee flexion range the saddle fit aims at, alone, instead of
         settings.KNEE_TARGETS_DEG; where the rigid leg cannot reach it, the saddle goes where
         its range comes closest (the achieved range is recorded in the lab's stamp).
+    ankle_phase: rad of crank angle, the ankle pattern's shift (settings.ANKLE_PHASE); the
+        saddle fit sees the shifted pattern.
+    ankle_range_slope, ankle_mid_slope: rad per 20 rpm above settings.ANKLE_SLOPE_REFERENCE_RPM,
+        the ankle range's and mid-range's cadence dependence (settings.ANKLE_RANGE_SLOPE).
     """
 
     ankle_range: float | None = None
     knee_range: float | None = None
+    ankle_phase: float | None = None
+    ankle_range_slope: float | None = None
+    ankle_mid_slope: float | None = None
 
     def __post_init__(self):
         for name in ("ankle_range", "knee_range"):
@@ -52,10 +70,13 @@ class LabOverrides:
             if v is not None and not (0.0 < v < math.pi):
                 raise ValueError(f"LabOverrides.{name} = {v!r} rad: give a range between 0 and "
                                  "pi rad (convert degrees with math.radians)")
+        if self.ankle_phase is not None and not abs(self.ankle_phase) <= math.pi:
+            raise ValueError(f"LabOverrides.ankle_phase = {self.ankle_phase!r} rad: give a shift "
+                             "between -pi and pi rad (convert degrees with math.radians)")
 
     @property
     def is_default(self) -> bool:
-        return self.ankle_range is None and self.knee_range is None
+        return all(getattr(self, f) is None for f in _OVERRIDE_FIELDS)
 
     def knee_targets(self) -> dict[str, tuple[float, float]]:
         """The saddle fit's targets, deg (knee_misfit)."""
@@ -65,8 +86,14 @@ class LabOverrides:
 
     def to_json(self) -> dict[str, float]:
         """The overrides that are set, in degrees (empty for the default lab)."""
-        return {f"{k}_deg": math.degrees(v) for k, v in
-                (("ankle_range", self.ankle_range), ("knee_range", self.knee_range)) if v is not None}
+        return {_JSON_NAME[f]: math.degrees(getattr(self, f)) for f in _OVERRIDE_FIELDS
+                if getattr(self, f) is not None}
+
+
+_OVERRIDE_FIELDS = ("ankle_range", "knee_range", "ankle_phase", "ankle_range_slope", "ankle_mid_slope")
+_JSON_NAME = {"ankle_range": "ankle_range_deg", "knee_range": "knee_range_deg", "ankle_phase": "ankle_phase_deg",
+              "ankle_range_slope": "ankle_range_slope_deg_per_20rpm",
+              "ankle_mid_slope": "ankle_mid_slope_deg_per_20rpm"}
 
 
 def _standardised(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -115,13 +142,13 @@ FIT_GRID = np.linspace(0.0, 2 * math.pi, 721)
 
 
 def knee_over_cycle(hip: np.ndarray, leg: Leg, crank_length: float, ankle_mid: float,
-                    ankle_range: float) -> np.ndarray:
+                    ankle_range: float, ankle_phase: float = 0.0) -> np.ndarray:
     """Knee flexion (rad) on FIT_GRID of a planar leg with its hip at `hip` (x, y) from the crank
     centre and this cyclist's ankle pattern. Raises ValueError if the leg cannot reach."""
     from pipelines.virtual_lab.kinematics import ankle_pattern, planar_leg_angles
     spindle = crank_length * np.stack([np.sin(FIT_GRID), np.cos(FIT_GRID)], -1)
     _, knee = planar_leg_angles(np.broadcast_to(hip, spindle.shape), spindle,
-                                ankle_pattern(FIT_GRID, ankle_mid, ankle_range), leg)
+                                ankle_pattern(FIT_GRID, ankle_mid, ankle_range, ankle_phase), leg)
     return knee
 
 
@@ -138,14 +165,16 @@ def knee_misfit(knee: np.ndarray, targets: dict[str, tuple[float, float]] = S.KN
 
 
 def fit_saddle(leg: Leg, crank_length: float, ankle_mid: float, ankle_range: float,
-               targets: dict[str, tuple[float, float]] = S.KNEE_TARGETS_DEG) -> np.ndarray:
+               targets: dict[str, tuple[float, float]] = S.KNEE_TARGETS_DEG,
+               ankle_phase: float = 0.0) -> np.ndarray:
     """Hip centre (x, y) from the crank centre on the seat-tube line, at the distance whose knee
     comes closest to the target knee angles (knee_misfit): a grid from half the leg's length
     out to where it can no longer reach every crank angle, then refined around its best point."""
     u = np.array([-math.cos(S.SEAT_TUBE_ANGLE), math.sin(S.SEAT_TUBE_ANGLE)])
 
     def misfit(d: float) -> float:
-        return knee_misfit(knee_over_cycle(d * u, leg, crank_length, ankle_mid, ankle_range), targets)
+        return knee_misfit(knee_over_cycle(d * u, leg, crank_length, ankle_mid, ankle_range, ankle_phase),
+                           targets)
 
     grid, costs = [], []
     d = 0.5 * (leg.thigh_length + leg.shank_length)
@@ -184,13 +213,16 @@ def make_cohort(rng: np.random.Generator, overrides: LabOverrides = LabOverrides
         a_range = float(rng.uniform(*S.ANKLE_RANGE))
         if overrides.ankle_range is not None:
             a_range = float(overrides.ankle_range)
-        hip_xy = fit_saddle(leg, crank, S.ANKLE_MID, a_range, overrides.knee_targets())
+        phase = S.ANKLE_PHASE if overrides.ankle_phase is None else float(overrides.ankle_phase)
+        hip_xy = fit_saddle(leg, crank, S.ANKLE_MID, a_range, overrides.knee_targets(), phase)
         cyclists.append(Cyclist(
             id=cohort_ids()[i], height=h, mass=m, sex=S.SEX, crank_length=crank,
             knee_width=round(S.KNEE_WIDTH_FRAC * h, 3), ankle_width=round(S.ANKLE_WIDTH_FRAC * h, 3),
             leg=leg, foot_length=L_f, ankle_height=h_a,
             hip_offset=(float(hip_xy[0]), float(hip_xy[1]), S.HIP_LATERAL_M - S.PEDAL_LATERAL_M),
-            ankle_mid=S.ANKLE_MID, ankle_range=a_range))
+            ankle_mid=S.ANKLE_MID, ankle_range=a_range, ankle_phase=phase,
+            ankle_range_slope=S.ANKLE_RANGE_SLOPE if overrides.ankle_range_slope is None else float(overrides.ankle_range_slope),
+            ankle_mid_slope=S.ANKLE_MID_SLOPE if overrides.ankle_mid_slope is None else float(overrides.ankle_mid_slope)))
     return cyclists
 
 
@@ -198,5 +230,5 @@ def fitted_knee_deg(c: Cyclist) -> dict[str, float]:
     """The knee flexion of the cyclist's bike fit (planar leg, no sway), deg: least, greatest
     and range over the crank cycle."""
     q = np.degrees(knee_over_cycle(np.asarray(c.hip_offset[:2]), c.leg, c.crank_length,
-                                   c.ankle_mid, c.ankle_range))
+                                   c.ankle_mid, c.ankle_range, c.ankle_phase))
     return {"least": float(q.min()), "greatest": float(q.max()), "range": float(np.ptp(q))}

@@ -27,10 +27,11 @@ def measured_ankle_shape() -> FourierSeries:
     return unit_shape(load_measured()["ankle_dorsiflexion"])
 
 
-def ankle_pattern(theta, mid: float, range_: float):
+def ankle_pattern(theta, mid: float, range_: float, phase: float = 0.0):
     """Ankle dorsiflexion (rad) over the crank cycle: the measured shape with this cyclist's
-    mid-range and range (rad; settings.ANKLE_MID, ANKLE_RANGE)."""
-    return mid + range_ * measured_ankle_shape()(theta)
+    mid-range and range (rad; settings.ANKLE_MID, ANKLE_RANGE), shifted later in the cycle by
+    `phase` (rad of crank angle; settings.ANKLE_PHASE)."""
+    return mid + range_ * measured_ankle_shape()(theta - phase if phase else theta)
 
 
 @dataclass(frozen=True)

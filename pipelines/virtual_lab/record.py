@@ -105,10 +105,17 @@ def main(argv=None) -> int:
                     help="every cyclist's ankle range, deg (default: drawn, settings.ANKLE_RANGE)")
     ap.add_argument("--knee-range-deg", type=float, default=None,
                     help="the knee range the saddle fit aims at, deg (default: settings.KNEE_TARGETS_DEG)")
+    ap.add_argument("--ankle-phase-deg", type=float, default=None,
+                    help="shift of the ankle pattern in crank angle, deg, later positive (default 0)")
+    ap.add_argument("--ankle-range-slope-deg", type=float, default=None,
+                    help="change of the ankle range per 20 rpm above 60 rpm, deg (default 0)")
+    ap.add_argument("--ankle-mid-slope-deg", type=float, default=None,
+                    help="change of the ankle's mid-range per 20 rpm above 60 rpm, deg (default 0)")
     args = ap.parse_args(argv)
     truth = args.truth or args.out.parent / "truth"
     overrides = LabOverrides(*(None if v is None else math.radians(v)
-                               for v in (args.ankle_range_deg, args.knee_range_deg)))
+                               for v in (args.ankle_range_deg, args.knee_range_deg, args.ankle_phase_deg,
+                                         args.ankle_range_slope_deg, args.ankle_mid_slope_deg)))
     print(f"virtual lab: seed {args.seed} -> {args.out} (truth: {truth})"
           + (f", overrides {overrides.to_json()}" if not overrides.is_default else ""))
     record_cohort(args.out, truth, args.seed, args.reference_data, overrides=overrides)

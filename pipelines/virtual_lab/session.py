@@ -65,7 +65,8 @@ class PedallingTrial:
         sway = self.sway.at(theta)
         hip = self.crank_centre + np.array(c.hip_offset) + np.array([0, 0, S.PEDAL_LATERAL_M]) + sway[:, :3]
         spindle = spindle_on_crank(theta, self.crank_centre, c.crank_length, S.PEDAL_LATERAL_M)
-        return close_the_loop_posed(hip, sway[:, 3], ankle_pattern(theta, c.ankle_mid, c.ankle_range),
+        mid, range_ = c.ankle_at(self.condition.cadence_rpm)
+        return close_the_loop_posed(hip, sway[:, 3], ankle_pattern(theta, mid, range_, c.ankle_phase),
                                     spindle, c.leg)
 
     def cycles_from_start(self, t: np.ndarray) -> np.ndarray:
@@ -205,7 +206,12 @@ def record_session(index: int, c: Cyclist, marker_set: MarkerSet, kautz: dict, s
                       crank_length=c.crank_length, knee_width=c.knee_width,
                       ankle_width=c.ankle_width, trials=tuple(trials), folder=raw)
     write_subject(subject, raw / f"{c.id}_subject.json")
-    meta = {"seed": seed, "cyclist": _jsonable(asdict(c)),
+    cyclist = asdict(c)
+    for name, default in (("ankle_phase", S.ANKLE_PHASE), ("ankle_range_slope", S.ANKLE_RANGE_SLOPE),
+                          ("ankle_mid_slope", S.ANKLE_MID_SLOPE)):
+        if cyclist[name] == default:  # the default lab's truth as it was before these settings
+            del cyclist[name]
+    meta = {"seed": seed, "cyclist": _jsonable(cyclist),
             "crank_centre_m": list(S.CRANK_CENTRE), "pedal_lateral_m": S.PEDAL_LATERAL_M,
             "markers_local_m": {k: [float(x) for x in v] for k, v in local.items()},
             "trials": design}

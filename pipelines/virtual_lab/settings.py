@@ -86,6 +86,19 @@ ANKLE_RANGE = (math.radians(ERICSON_1988_DEG["ankle_dorsiflexion"][1] - ERICSON_
 ANKLE_MID = math.radians(0.5 * sum(ERICSON_1988_DEG["ankle_dorsiflexion"]))
 #: neither cadence nor load changes the joint patterns: Ericson et al. found no significant effect
 #: of pedalling rate, and workload effects of about 2 degrees without a direction we could use
+#: (the defaults below). Sanderson, Martin, Honeyman & Keefer (2006, J Electromyogr Kinesiol
+#: 16:642) did find one, from 50 to 110 rpm at 200 W: the ankle more plantarflexed and its range
+#: smaller. A slope per 20 rpm of cadence above ANKLE_SLOPE_REFERENCE_RPM, of the range
+#: (ANKLE_RANGE_SLOPE, rad) and of the mid-range (ANKLE_MID_SLOPE, rad, dorsiflexion positive),
+#: gives every cyclist that dependence; docs/modelling-choices.md gives the plausible values.
+ANKLE_RANGE_SLOPE = 0.0
+ANKLE_MID_SLOPE = 0.0
+ANKLE_SLOPE_REFERENCE_RPM = 60.0
+#: the ankle pattern's timing: a shift of the measured shape in crank angle (rad, positive: later
+#: in the cycle), the knee and hip following through the loop closure on the crank. The shape is
+#: the real recording's, so by default its timing too (0); docs/modelling-choices.md gives the
+#: plausible shifts
+ANKLE_PHASE = 0.0
 
 #: hip joint centre sway on the saddle (amplitude per axis, m) at once and twice the crank
 #: frequency, and thigh axial rotation (rad): small
