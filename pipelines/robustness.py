@@ -22,6 +22,10 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=None, help="workers (default: all cores)")
     add_scheduler_option(ap)
     ap.add_argument("--factors", nargs="*", default=None, help="a subset of the sweeps (default all)")
+    ap.add_argument("--map", action="store_true",
+                    help="the movement map instead of the sweeps: the ratio over the ankle's range and "
+                    "timing at 60 and 140 rpm / 13 N m, and the ankle range's cadence slope "
+                    "(paper/results/movement_map.csv, paper/figures/movement_map.png)")
     ap.add_argument("--quick", action="store_true",
                     help="a reduced sweep for testing: two values of one factor, one cyclist, one condition")
     args = ap.parse_args(argv)
@@ -29,6 +33,8 @@ def main(argv=None) -> int:
         print(f"error: {args.processed} holds no processed trials; run `python -m pipelines.reproduce` "
               "(or pipelines.processing.process) first", file=sys.stderr)
         return 2
+    if args.map:
+        return _movement_map(args)
     known = all_factors()
     bad = [f for f in args.factors or [] if f not in known]
     if bad:
@@ -52,6 +58,30 @@ def main(argv=None) -> int:
     print(f"robustness: {len(t)} rows, {(t.status != 'optimal').sum()} not solved; wall time "
           f"{res['runs']['wall_s']:.1f} s on {res['runs']['workers']} workers")
     return 1 if res["runs"]["failed_sweeps"] else 0
+
+
+def _movement_map(args) -> int:
+    from pipelines.figures.movement_map import movement_map_figure
+    from pipelines.study.movement_map import run_map_standalone
+    try:
+        res = run_map_standalone(args.processed, args.out, args.cache, args.inputs, args.jobs,
+                                 args.scheduler, args.quick)
+    except KeyboardInterrupt:
+        print("interrupted: finished simulations stay cached", file=sys.stderr)
+        return 130
+    except ConnectionError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    res["paths"] += movement_map_figure(res["table"], res["runs"]["real_cyclists"], args.out / "figures")
+    for p in res["paths"]:
+        print(f"wrote {p}")
+    t, runs = res["table"], res["runs"]
+    print(f"movement map: {len(t)} rows, {(t.status != 'optimal').sum()} not solved, "
+          f"{len(runs['variants_failed'])} variants failed; wall time {runs['wall_s']:.1f} s "
+          f"(lab variants {runs['inputs_s']:.1f} s, simulations {runs['simulations_s']:.1f} s)")
+    for v, why in runs["variants_failed"].items():
+        print(f"  variant {v}: {why}", file=sys.stderr)
+    return 1 if runs["variants_failed"] or (t.status != "optimal").any() else 0
 
 
 if __name__ == "__main__":

@@ -164,6 +164,13 @@ def write_report(out: Path, study: dict, stage_seconds: dict[str, float], proces
     L += scaling_rule_lines(study.get("scaling"), sims)
     from pipelines.report.real_cyclist import real_cyclist_section
     L += real_cyclist_section(sims, processed, out, stage_seconds)
+    movement_map = out / "results" / "movement_map.csv"
+    if movement_map.is_file():  # python -m pipelines.robustness --map has run
+        from pipelines.study.movement_map import map_section
+        try:
+            L += map_section(movement_map, out / "results" / "movement_map_runs.json")
+        except Exception as exc:  # noqa: BLE001 - a damaged movement_map.csv must not cost the report
+            L += ["## Where the findings appear", "", f"{movement_map} could not be read: {type(exc).__name__}: {exc}", ""]
     robustness = out / "results" / "robustness.csv"
     if robustness.is_file():  # python -m pipelines.robustness (make robustness) has run
         from pipelines.study.findings import findings_section
