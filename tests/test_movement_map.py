@@ -65,8 +65,11 @@ def test_a_reduced_map_end_to_end(virtual_lab, tmp_path):
     assert runs["variants"] == 4 and not runs["variants_failed"]
     text = "\n".join(map_section(out / "results" / "movement_map.csv", out / "results" / "movement_map_runs.json"))
     assert "## Where the findings appear" in text and "8 of 8 optimal" in text
-    # a rerun makes no variant again and solves nothing
+    # a rerun makes no variant again (their stamps untouched) and solves nothing
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "inputs").glob("*/inputs.json")}
+    assert len(stamps) == 4
     rc = main(["--map", "--quick", "--processed", str(processed), "--out", str(out),
                "--cache", str(tmp_path / "cache"), "--inputs", str(tmp_path / "inputs"), "--jobs", "2"])
     runs = json.loads((out / "results" / "movement_map_runs.json").read_text())
-    assert rc == 0 and runs["solved"] == 0 and runs["inputs_s"] < 5.0
+    assert rc == 0 and runs["solved"] == 0
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "inputs").glob("*/inputs.json")} == stamps
