@@ -84,7 +84,7 @@ def shares_of(terms: dict[str, float], m: pyo.ConcreteModel) -> dict[str, float]
     return shares
 
 
-def _solve_reference(m: pyo.ConcreteModel, options: dict | None) -> tuple[str, str, int]:
+def _solve_reference(m: pyo.ConcreteModel, options: dict | None) -> tuple[str, str, int, None]:
     """Pyomo -> PyNumero's ASL -> cyipopt -> Ipopt."""
     from model.solver import make_solver
     iterations = [0]

@@ -13,7 +13,7 @@ SRC = Path(__file__).resolve().parents[1]
 SCRATCH = Path(tempfile.gettempdir())
 PHYS = "tests/test_solution_physics.py"
 M = [
- ("ratio-swap", "pipelines/study/statistics.py", 'd["ratio"] = slow / fast', 'd["ratio"] = fast / slow', ["tests/test_statistics.py"]),
+ ("ratio-swap", "pipelines/study/statistics.py", '    ratio = slow / fast', '    ratio = fast / slow', ["tests/test_statistics.py"]),
  ("ratio-mean-as-max", "pipelines/study/statistics.py", "return float(np.trapezoid(x, t) / (t[-1] - t[0]))", "return float(np.max(x))", ["tests/test_statistics.py"]),
  ("ratio-pf1-over-df", "pipelines/study/statistics.py", 'fast = d.mean_act_pf2.where(pf1_slow, d.mean_act_pf1)', 'fast = d.mean_act_df', ["tests/test_statistics.py"]),
  ("pf-all-slow-metabolic", "model/ocp.py", "m.a[i, t], m.v_norm[i, t], unit[i].mtu, unit[i].fibre, m.metabolic_scaling, curves)",
@@ -57,7 +57,7 @@ M = [
      "        except ZeroDivisionError:\n            raise\n", ["tests/test_batch.py::test_a_solver_failure_is_retried_and_an_error_is_not"]),
  ("report-drops-tracebacks", "pipelines/report/write.py", 'L += [f"- {r.sim_id}: {r.message}", "", "```", str(r.traceback or "(no traceback)").rstrip(), "```", ""]',
      'L += [f"- {r.sim_id}: {r.message}"]', ["tests/test_errors.py::test_the_report_lists_errors_with_their_traceback"]),
- ("ratio-swap-end-to-end", "pipelines/study/statistics.py", 'd["ratio"] = slow / fast', 'd["ratio"] = fast / slow', ["tests/test_batch.py::test_reduced_reproduction_end_to_end"]),
+ ("ratio-swap-end-to-end", "pipelines/study/statistics.py", '    ratio = slow / fast', '    ratio = fast / slow', ["tests/test_batch.py::test_reduced_reproduction_end_to_end"]),
  ("muscle-torque-sign-torque-tests", "model/ocp.py", "m.tau_mus = pyo.Expression(m.J_, m.t, rule=lambda m, j, t: sum(",
      "m.tau_mus = pyo.Expression(m.J_, m.t, rule=lambda m, j, t: -sum(", [PHYS + "::test_muscle_ankle_torque_equals_inverse_dynamics_of_the_simulated_motion"]),
  ("stage-ignores-its-code", "pipelines/runtime/stage_cache.py", 'for digests, resolve in ((s.get("code", {}), Path(self.root).joinpath), (s.get("outputs", {}), Path)):',
@@ -80,7 +80,9 @@ M = [
 ]
 
 def run(name, path, old, new, tests):
-    dst = SCRATCH / f"mut-{name}"
+    # a folder of their own: what the tests' tools keep in the temporary folder (Dask's scratch
+    # space, pytest's base) is then not beside the copy, which the stands-alone check refuses
+    dst = SCRATCH / "mutation-copies" / f"mut-{name}"
     shutil.rmtree(dst, ignore_errors=True)
     top = lambda d, names: [n for n in names if n in (".git", "__pycache__", ".pytest_cache") or (Path(d) == SRC and n in ("data", "paper"))]
     shutil.copytree(SRC, dst, ignore=top)

@@ -366,7 +366,8 @@ def process_opensim_trial(subject: Subject, trial: Trial, checks: Checks | None 
         PL.check_power_sign(m, "positive (the pedal's force on the foot drives the crank forward)",
                             "the force looks like the foot's on the pedal; OpenSim's external loads "
                             "are the pedal's force on the foot: flip the force columns' sign", str(where)),
-        PL.check_crank_radius(m, subject.crank_length, str(where)) if np.isfinite(subject.crank_length)
+        PL.check_crank_radius(m, subject.crank_length, str(where), "the right pedal's points of application")
+        if np.isfinite(subject.crank_length)
         else PL.check_crank_radius_range(m, str(where)))
     q, leg, spread = project_leg(pg["frames"], coords[P.OPENSIM_KNEE], coords[P.OPENSIM_ANKLE],
                                  point, force, ot.model_path, sel)

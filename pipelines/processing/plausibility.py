@@ -206,17 +206,19 @@ def check_crank_turns(m: CrankMeasurement, where: str) -> Finding | None:
     return None
 
 
-def check_crank_radius(m: CrankMeasurement, crank_length: float, where: str) -> Finding | None:
-    """Fitted crank radius = the subject file's crank length (marker units, crank entry)."""
+def check_crank_radius(m: CrankMeasurement, crank_length: float, where: str,
+                       source: str = "the spindle markers") -> Finding | None:
+    """Fitted crank radius = the subject file's crank length (marker units, crank entry);
+    `source`: what the circle was fitted to."""
     ratio = m.radius_m / crank_length
     if abs(ratio - 1) <= P.CRANK_LENGTH_TOLERANCE:
         return None
     hint = _unit_hint(ratio)
-    return Finding("marker-units", where, f"the crank radius fitted to the spindle markers is "
+    return Finding("marker-units", where, f"the crank radius fitted to {source} is "
                    f"{_fmt_mm(m.radius_m)}, the subject file's crank length {_fmt_mm(crank_length)}",
                    f"within {100 * P.CRANK_LENGTH_TOLERANCE:.0f} % of each other",
                    (hint + " Fix the file's POINT:UNITS (TRC: Units)") if hint else
-                   "check crank_length_mm in the subject file and the spindle markers")
+                   f"check crank_length_mm in the subject file and {source}")
 
 
 def check_cadence(m: CrankMeasurement, cadence_rpm: float, label: str, where: str) -> Finding | None:

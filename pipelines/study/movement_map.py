@@ -119,16 +119,6 @@ def _jobs(folder: Path, settings, conditions, cyclists):
     return jobs
 
 
-def _ratio(r) -> float:
-    if r["status"] != "optimal":
-        return math.nan
-    s = pd.read_csv(r["series_file"], usecols=["pf1_activation", "pf2_activation", "time_s"])
-    t = s.time_s.to_numpy()
-    mean = {u: np.trapezoid(s[f"{u}_activation"].to_numpy(), t) for u in ("pf1", "pf2")}
-    slow, fast = ("pf1", "pf2") if r.get("pf1_type") == "slow" else ("pf2", "pf1")
-    return float(mean[slow] / mean[fast])
-
-
 def _peak_activation_crank_deg(r, trial_csv: Path) -> float:
     if r["status"] != "optimal":
         return math.nan
@@ -140,9 +130,11 @@ def _peak_activation_crank_deg(r, trial_csv: Path) -> float:
 
 def _rows(sweep: str, settings: dict[str, float], folder: Path, rows: list[dict]) -> list[dict]:
     from pipelines.processing.processed import load_trial
+    from pipelines.study.statistics import simulations_table, slow_fast_ratio
     from pipelines.study.velocity_at_peak_force import velocity_at_peak_force
+    ratios = slow_fast_ratio(simulations_table(rows, folder)).to_numpy()
     out, measured, velocity = [], {}, {}
-    for r in rows:
+    for r, ratio in zip(rows, ratios):
         trial = r["trial"]
         csv = folder / trial.split("_")[0] / f"{trial}.csv"
         if trial not in measured:
@@ -152,7 +144,7 @@ def _rows(sweep: str, settings: dict[str, float], folder: Path, rows: list[dict]
         out.append({"sweep": sweep, "range_deg": settings.get("ankle_range_deg", math.nan),
                     "phase_deg": settings.get("ankle_phase_deg", 0.0),
                     "slope_deg": settings.get("ankle_range_slope_deg", 0.0), "condition": condition,
-                    "cost": r["cost"], "cyclist": cyclist, "ratio": _ratio(r),
+                    "cost": r["cost"], "cyclist": cyclist, "ratio": float(ratio),
                     "fibre_velocity_at_peak_force_m_s": velocity[trial],
                     "peak_activation_crank_deg": _peak_activation_crank_deg(r, csv),
                     "measured_range_deg": measured[trial][0], "measured_phase_deg": measured[trial][1],

@@ -34,7 +34,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
 import pandas as pd
 
 from model.cost_scaling import RULE_W_META
@@ -42,6 +41,7 @@ from model.defaults import DEFAULT_SETTINGS, PEAK_EFFICIENCY_SOURCES, ModelSetti
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.study.batch import Job, run_batch, study_jobs
 from pipelines.study.findings import recruitment_order
+from pipelines.study.statistics import slow_fast_ratio
 from pipelines.study.run import reference_job, reference_trial, rule_from_row
 
 #: w_meta values (w_act = 1 - w_meta): from equal weights (0.5) up to 0.99, dense near 1,
@@ -297,18 +297,11 @@ def _order(row: dict) -> str | None:
     return recruitment_order(s.time_s.to_numpy(), s[f"{slow}_activation"].to_numpy(), s[f"{fast}_activation"].to_numpy())
 
 
-def _ratio(r) -> float:
-    if r.status != "optimal":
-        return np.nan
-    slow, fast = (r.mean_act_pf1, r.mean_act_pf2) if r.pf1_type == "slow" else (r.mean_act_pf2, r.mean_act_pf1)
-    return slow / fast
-
-
 def _rows(sims: pd.DataFrame, points: list[Point]) -> pd.DataFrame:
     """The CSV's rows: every simulation of every point, with the default's min-activation rows
     repeated at the points that use them."""
     sims = sims.copy()
-    sims["ratio"] = [_ratio(r) for r in sims.itertuples()]
+    sims["ratio"] = slow_fast_ratio(sims)
     out = []
     for p in points:
         own = sims[sims.point == p.key]

@@ -115,10 +115,20 @@ def ratio_table(sims: pd.DataFrame) -> pd.DataFrame:
         bad = d.sim_id[~(pf1_slow | pf2_slow)].tolist()
         raise ValueError(f"{bad}: slow-fast simulations whose units are not one slow and one fast "
                          "(pf1_type, pf2_type); rerun them")
+    d["ratio"] = slow_fast_ratio(d)
+    return d[["cyclist", "condition", "cadence_rpm", "torque_nm", "cost", "ratio"]]
+
+
+def slow_fast_ratio(d: pd.DataFrame) -> pd.Series:
+    """Slow / fast mean activation of each row of a simulations table, which unit is slow read
+    from pf1_type / pf2_type; NaN where a row's units are not one slow and one fast, or where it
+    has no activations (it did not solve)."""
+    pf1_slow = (d.pf1_type == "slow") & (d.pf2_type == "fast")
+    pf2_slow = (d.pf1_type == "fast") & (d.pf2_type == "slow")
     slow = d.mean_act_pf1.where(pf1_slow, d.mean_act_pf2)
     fast = d.mean_act_pf2.where(pf1_slow, d.mean_act_pf1)
-    d["ratio"] = slow / fast
-    return d[["cyclist", "condition", "cadence_rpm", "torque_nm", "cost", "ratio"]]
+    ratio = slow / fast
+    return ratio.where(pf1_slow | pf2_slow)
 
 
 def table1(ratios: pd.DataFrame) -> pd.DataFrame:
