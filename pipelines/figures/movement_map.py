@@ -12,11 +12,9 @@ from matplotlib.colors import TwoSlopeNorm
 from matplotlib.ticker import FormatStrFormatter
 
 from pipelines.figures.style import plt, save_figure
+from pipelines.study.movement_map import SUBMAXIMAL_RANGE_DEG
 
 COSTS = {"act": "min-activation", "meta": "min-metabolic-activation"}
-#: the submaximal seated ranges of the literature (deg: Ericson et al. 1988; Yum et al. 2021),
-#: drawn at the measured shape's own timing
-SUBMAXIMAL_RANGE_DEG = (24.0, 26.9)
 
 
 def movement_map_figure(table: pd.DataFrame, real_cyclists: list[dict], out_dir: Path) -> list[Path]:

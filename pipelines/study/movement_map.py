@@ -37,6 +37,9 @@ MAP_RANGES_DEG = (20.0, 26.0, 32.0, 38.0, 44.0, 50.0)
 #: shifts of the ankle pattern in crank angle, deg, later positive (docs/modelling-choices.md)
 MAP_PHASES_DEG = (-30.0, -15.0, 0.0, 15.0, 30.0)
 MAP_CONDITIONS = ("60rpm_13Nm", "140rpm_13Nm")
+#: the submaximal seated ankle ranges of the literature, deg (Ericson et al. 1988; Yum et al.
+#: 2021), placed at the measured shape's own timing
+SUBMAXIMAL_RANGE_DEG = (24.0, 26.9)
 #: the ankle range's change per 20 rpm above 60 rpm, deg (docs/modelling-choices.md)
 SLOPES_DEG = (0.0, -1.5, -3.0)
 #: the reduced map of --quick: two ranges, two phases, one cyclist, 60 rpm / 13 N m only
@@ -237,7 +240,10 @@ def _region(cells: pd.DataFrame, holds: pd.Series) -> str:
 
 
 def _nearest(cells: pd.DataFrame, range_deg: float, phase_deg: float) -> pd.Series:
-    d = ((cells.range_deg - range_deg) / 6.0) ** 2 + ((cells.phase_deg - phase_deg) / 15.0) ** 2
+    """The map's cell nearest a range and phase, each in steps of the map's own spacing."""
+    step = {c: float(np.min(np.diff(np.unique(cells[c])))) if cells[c].nunique() > 1 else 1.0
+            for c in ("range_deg", "phase_deg")}
+    d = ((cells.range_deg - range_deg) / step["range_deg"]) ** 2 + ((cells.phase_deg - phase_deg) / step["phase_deg"]) ** 2
     return cells.loc[d.idxmin()]
 
 
@@ -276,8 +282,9 @@ def map_section(csv: Path, runs_json: Path | None = None) -> list[str]:
               f"{cells.act_140rpm_13Nm.max():.2f} at 140 rpm; the metabolic ratio "
               f"{cells.meta_60rpm_13Nm.min():.2f} to {cells.meta_60rpm_13Nm.max():.2f} and "
               f"{cells.meta_140rpm_13Nm.min():.2f} to {cells.meta_140rpm_13Nm.max():.2f}."]
-        sub = _nearest(cells, 25.5, 0.0)
-        L.append(f"- The submaximal literature's ankle ranges (24-26.9 deg, Ericson et al. 1988; Yum et al. "
+        lo, hi = SUBMAXIMAL_RANGE_DEG
+        sub = _nearest(cells, (lo + hi) / 2, 0.0)
+        L.append(f"- The submaximal literature's ankle ranges ({lo:g}-{hi:g} deg, Ericson et al. 1988; Yum et al. "
                  f"2021) at the measured shape's timing sit at the cell {sub.range_deg:g} deg / "
                  f"{sub.phase_deg:+g} deg: metabolic {sub.meta_60rpm_13Nm:.2f} at 60 and "
                  f"{sub.meta_140rpm_13Nm:.2f} at 140 rpm, min-activation {sub.act_60rpm_13Nm:.2f} and "
