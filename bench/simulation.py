@@ -23,17 +23,25 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 TRIALS = {"pedalling": ["C01_100rpm_13Nm", "C02_60rpm_44Nm", "C03_120rpm_13Nm", "C01_80rpm_14Nm"],
           "isometric": ["C01_isometric", "C02_isometric", "C03_isometric"]}
+#: the benchmarked tasks: (task, trials, muscle set); the pedalling trials with the whole
+#: triceps surae too (7 units instead of 3)
+TASKS = [("pedalling", "pedalling", "study"), ("isometric", "isometric", "study"),
+         ("pedalling triceps-surae", "pedalling", "triceps-surae")]
 
 
-def bench(processed: Path, task: str, trials: list[str], repeats: int, route: str | None) -> list[dict]:
+def bench(processed: Path, task: str, trials: list[str], repeats: int, route: str | None,
+          muscles: str = "study") -> list[dict]:
     from model.ocp import build_model, set_trial
     from model.results import compiled, solve
     from pipelines.study.simulate import load_inputs
     inputs = [load_inputs(processed, t) for t in trials if (processed / t.split("_")[0] / f"{t}.csv").is_file()]
     if not inputs:
         raise FileNotFoundError(f"{processed}: none of the trials {trials}; run python -m pipelines.processing")
+    from dataclasses import replace
+    from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS
     t0 = time.perf_counter()
-    m = build_model("slow-fast", "meta", nodes=len(inputs[0][0].grid) - 1)
+    m = build_model("slow-fast", "meta", nodes=len(inputs[0][0].grid) - 1,
+                    settings=replace(DEFAULT_SETTINGS, muscles=MUSCLE_SETS[muscles]))
     build = time.perf_counter() - t0
     set_trial(m, *inputs[0], seed=0)
     t0 = time.perf_counter()
@@ -106,8 +114,8 @@ def main(argv=None) -> int:
     load = os.getloadavg()
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
     rows = []
-    for task, trials in TRIALS.items():
-        rows += bench(args.processed, task, trials, args.repeats, args.solver_route)
+    for task, trials, muscles in TASKS:
+        rows += bench(args.processed, task, TRIALS[trials], args.repeats, args.solver_route, muscles)
     df = pd.DataFrame(rows)
     print(df.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
     write_atomic(args.out, lambda p: df.to_csv(p, index=False, float_format="%.4f"))
@@ -121,7 +129,8 @@ def inputs_key(args) -> str:
     import hashlib
     root = Path(__file__).resolve().parents[1]
     h = hashlib.sha256(repr((args.repeats, args.solver_route)).encode())
-    files = sorted((root / "model").rglob("*.py")) + [Path(__file__).resolve()]
+    files = sorted((root / "model").rglob("*.py")) + sorted((root / "model" / "data").glob("*.json"))
+    files += [Path(__file__).resolve()]
     files += [args.processed / t.split("_")[0] / f"{t}.{ext}" for ts in TRIALS.values() for t in ts
               for ext in ("csv", "json")]
     for f in files:

@@ -8,9 +8,10 @@ in the library reads a constant from anywhere else.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from model.fibres import FibreType
-from model.muscle_tendon_unit import MuscleTendonUnit
+from model.muscle_sets import Muscle, MuscleSet, MuscleSetError, load_muscle_set, reference_unit
 
 # --- Fibre types (study section 2.4) -----------------------------------------------------------
 #: tau_act / tau_deact for every type (study section 2.4, after its reference [26]).
@@ -131,12 +132,52 @@ DEFAULT_COST_CONSTANTS = CostConstants()
 REFERENCE_SIMULATION = ("C01", "60rpm_13Nm", "slow-fast")
 
 
+# --- Muscles (reference_data/models/LaiUhlrich2022.osim; model/muscle_sets.py) ----------------
+#: Each muscle's architecture as the reference model declares it (F0, l0, l_ts, alpha0), read from
+#: its .osim file by name. Medial gastrocnemius: the study's plantarflexor.
+GASMED = reference_unit("gasmed_r")
+#: Tibialis anterior: the dorsiflexor.
+TIBANT = reference_unit("tibant_r")
+#: Fibre type of the dorsiflexor in every simulation (study section 2.4).
+DORSIFLEXOR_FIBRE = MIXED
+
+#: The study's muscles (section 2.2; its Discussion notes the missing synergists): gasmed_r split
+#: into two units with equal F0 shares, one per fibre type of the combination (pf1, pf2), and
+#: tibant_r (df) of DORSIFLEXOR_FIBRE.
+STUDY_MUSCLES = MuscleSet("study", (
+    Muscle("gasmed_r", label=""),
+    Muscle("tibant_r", label="df", shares=(), fibre=DORSIFLEXOR_FIBRE.name)),
+    description="the study's: gasmed_r as two fibre-type units, tibant_r")
+#: The whole triceps surae: both gastrocnemii (biarticular: they act at the knee too) and the
+#: soleus, each split by the study's rule, and tibant_r. The real cyclist's own scaled model
+#: names the lateral gastrocnemius gaslat140_r (reference_data/wilkinson-seated-sprint).
+TRICEPS_SURAE = MuscleSet("triceps-surae", (
+    Muscle("gasmed_r", label="gasmed_"),
+    Muscle("gaslat_r", label="gaslat_", aliases=("gaslat140_r",)),
+    Muscle("soleus_r", label="soleus_"),
+    Muscle("tibant_r", label="df", shares=(), fibre=DORSIFLEXOR_FIBRE.name)),
+    description="gasmed_r, gaslat_r and soleus_r, each as two fibre-type units, tibant_r")
+MUSCLE_SETS: dict[str, MuscleSet] = {s.name: s for s in (STUDY_MUSCLES, TRICEPS_SURAE)}
+
+
+def muscle_set(name_or_file: str | Path) -> MuscleSet:
+    """A named set (MUSCLE_SETS) or one declared in a TOML file (model.muscle_sets)."""
+    if str(name_or_file) in MUSCLE_SETS:
+        return MUSCLE_SETS[str(name_or_file)]
+    path = Path(name_or_file)
+    if path.suffix == ".toml" or path.is_file():
+        return load_muscle_set(path)
+    raise MuscleSetError(f"muscle set {str(name_or_file)!r} is neither one of {', '.join(MUSCLE_SETS)} "
+                         "nor a .toml file (model/muscle_sets.py shows one)")
+
+
 # --- Everything a simulation's model is made of, carried by every job -----------------------
 @dataclass(frozen=True)
 class ModelSettings:
     """The modelling constants one simulation uses that a study may vary: the cost constants
-    (eq. 2.2-2.4), the curve shapes, and the peak efficiencies (slow, fast; dimensionless) that
-    calibrate the fibre-type metabolic scaling (model.metabolics.calibrate_metabolic_scaling).
+    (eq. 2.2-2.4), the curve shapes, the peak efficiencies (slow, fast; dimensionless) that
+    calibrate the fibre-type metabolic scaling (model.metabolics.calibrate_metabolic_scaling),
+    and the muscle set (model.muscle_sets; MUSCLE_SETS).
     Hashable and serialisable (dataclasses.asdict): the batch's cache key and the compiled
     route's structure key both include it."""
 
@@ -144,18 +185,10 @@ class ModelSettings:
     curves: CurveParameters = DEFAULT_CURVES
     peak_efficiency_slow: float = PEAK_EFFICIENCY_SLOW
     peak_efficiency_fast: float = PEAK_EFFICIENCY_FAST
+    muscles: MuscleSet = STUDY_MUSCLES
 
 
 DEFAULT_SETTINGS = ModelSettings()
-
-
-# --- Muscle-tendon units (reference_data/models/LaiUhlrich2022.osim) ----------
-#: Medial gastrocnemius (gasmed_r): F0 split equally between the two plantarflexor fibres.
-GASMED = MuscleTendonUnit(name="gasmed_r", F0=3115.51, l0=0.059, l_ts=0.387, alpha0=0.16568)
-#: Tibialis anterior (tibant_r): the dorsiflexor, mixed fibres.
-TIBANT = MuscleTendonUnit(name="tibant_r", F0=1227.45, l0=0.0683, l_ts=0.2405, alpha0=0.19518)
-#: Fibre type of the dorsiflexor in every simulation (study section 2.4).
-DORSIFLEXOR_FIBRE = MIXED
 
 
 # --- When a recording asks more of the ankle than the muscles can give ----------------------
@@ -163,10 +196,10 @@ DORSIFLEXOR_FIBRE = MIXED
 #: penalised so that it acts only where the muscles cannot) or "strength" (the plantarflexor with
 #: the whole triceps surae's F0). The study's own trials always run with "none".
 ANKLE_SUPPORTS = ("none", "reserve", "strength")
-#: F0 of the whole right triceps surae in the reference model (LaiUhlrich2022.osim, as read with
-#: OpenSim 4.6): gasmed_r 3115.51 + gaslat_r 1575.06 + soleus_r 6194.84 N. The strength setting
-#: gives the study's single plantarflexor (gasmed_r's path and architecture) this F0.
-TRICEPS_SURAE_F0 = 3115.51 + 1575.06 + 6194.84
+#: F0 of the whole right triceps surae in the reference model (gasmed_r 3115.5 + gaslat_r 1575.1 +
+#: soleus_r 6194.8 N). The strength setting gives the study's single plantarflexor (gasmed_r's
+#: path and architecture) this F0; the triceps-surae set gives each muscle its own.
+TRICEPS_SURAE_F0 = sum(reference_unit(m.name).F0 for m in TRICEPS_SURAE.split_muscles)
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,9 @@ One problem per processed trial, fibre combination and cost:
          0 <= e_i, a_i <= 1
 
 Variables, per node t of the ContinuousSet (50 forward finite-difference intervals):
-states q[j, t], u[j, t] for j in (knee, ankle) (rad, rad/s) and a[i, t] for the units
-i in (pf1, pf2, df); controls e[i, t] (excitations) and tau_act[t] (N m, the knee's ideal
+states q[j, t], u[j, t] for j in (knee, ankle) (rad, rad/s) and a[i, t] for the muscle set's
+units i (model.muscle_sets; the study's: pf1, pf2, df; the triceps surae's: gasmed_pf1, ...,
+soleus_pf2, df); controls e[i, t] (excitations) and tau_act[t] (N m, the knee's ideal
 actuator). The hip's 6 d.o.f. are prescribed from inverse kinematics and the pedal's force is
 applied as measured; both enter the skeleton through its inputs (model.skeleton). Nothing is
 scaled: every variable is in SI units of order one (activations, rad, rad/s) except tau_act,
@@ -31,13 +32,13 @@ import pyomo.environ as pyo
 
 from model.activation import activation_rate
 from model.defaults import (ANKLE_SUPPORTS, DEFAULT_ANKLE_RESERVE, DEFAULT_SETTINGS,
-                            DORSIFLEXOR_FIBRE, FIBRE_COMBINATIONS, GASMED, TIBANT,
-                            TRICEPS_SURAE_F0, AnkleReserve, CostConstants, CurveParameters,
-                            ModelSettings)
+                            FIBRE_COMBINATIONS, FIBRE_TYPES, STUDY_MUSCLES, TRICEPS_SURAE_F0,
+                            AnkleReserve, CostConstants, CurveParameters, ModelSettings)
 from model.fibres import FibreType
 from model.force import tendon_force
 from model.metabolics import metabolic_rate, scaling_for
 from model.muscle_paths import load_paths
+from model.muscle_sets import FIBRE_SLOTS, MuscleSet, MuscleSetError, check_available, reference_unit
 from model.reporting import report
 from model.muscle_tendon_unit import (MuscleTendonUnit, fibre_length, fibre_velocity,
                                       normalised_shortening_velocity)
@@ -45,20 +46,20 @@ from model.skeleton import derive, param_values, thigh_inputs
 
 JOINTS = ("knee", "ankle")
 COORD_OF = {"knee": "knee_flexion", "ankle": "ankle_dorsiflexion"}
-UNITS = ("pf1", "pf2", "df")
-
-
 
 
 @dataclass(frozen=True)
 class Unit:
-    """One muscle-tendon unit of the problem: its architecture (scaled to the cyclist), fibre
-    type and muscle path."""
+    """One muscle-tendon unit of the problem: its architecture (its muscle's, scaled to the
+    cyclist, with its share of the muscle's F0), fibre type, the fibre slot it fills ("pf1",
+    "pf2"; None for a muscle not split into fibre types) and its muscle's path (the muscle's
+    name in the reference model)."""
 
     name: str
     mtu: MuscleTendonUnit
     fibre: FibreType
     path: str
+    slot: str | None = None
 
 
 @dataclass(frozen=True)
@@ -75,9 +76,9 @@ class FibreParams:
 
 
 def add_fibre_params(m: pyo.ConcreteModel, fibres: Sequence[FibreType]) -> list[FibreParams]:
-    """One set of fibre Params per plantarflexor unit, so that one model serves every fibre
-    combination and sensitivity variant with the same number of units (the dorsiflexor's type
-    is fixed: DORSIFLEXOR_FIBRE)."""
+    """One set of fibre Params per fibre slot (pf1, pf2), shared by every split muscle's unit in
+    that slot, so that one model serves every fibre combination and sensitivity variant with
+    the same number of units (a muscle not split has its fixed type: DORSIFLEXOR_FIBRE)."""
     m.PF = pyo.Set(initialize=[f"pf{i + 1}" for i in range(len(fibres))])
     init = dict(zip(m.PF, fibres))
     m.fibre_V0 = pyo.Param(m.PF, mutable=True, initialize=lambda m, i: init[i].V0, doc="V0, l0/s")
@@ -104,14 +105,27 @@ def set_fibres(m: pyo.ConcreteModel, fibres: str | Sequence[FibreType]) -> None:
 
 
 def problem_units(fibres: Sequence[FibreType], mtu_scale: float,
-                  plantarflexor_F0: float | None = None) -> list[Unit]:
-    """Two plantarflexor units sharing gasmed_r's path with F0 split equally (gasmed_r's, or
-    `plantarflexor_F0`, N: the strength setting), and the dorsiflexor."""
-    pf = GASMED.scaled(mtu_scale)
-    pf = pf.with_force(plantarflexor_F0) if plantarflexor_F0 else pf
-    half = pf.with_force(pf.F0 / len(fibres))
-    units = [Unit(f"pf{i + 1}", half, f, "gasmed_r") for i, f in enumerate(fibres)]
-    units.append(Unit("df", TIBANT.scaled(mtu_scale), DORSIFLEXOR_FIBRE, "tibant_r"))
+                  plantarflexor_F0: float | None = None,
+                  muscles: MuscleSet = STUDY_MUSCLES) -> list[Unit]:
+    """The units of a muscle set (model.muscle_sets), in its order: each split muscle as one
+    unit per fibre slot with its share of the muscle's F0 and that slot's fibre type, each other
+    muscle as one unit of its fixed type. `plantarflexor_F0` (N: the strength setting) replaces
+    the F0 of a set's one split muscle."""
+    split = muscles.split_muscles
+    if plantarflexor_F0 and len(split) != 1:
+        raise MuscleSetError(f"muscle set {muscles.name!r}: the strength setting gives one split muscle "
+                             f"more F0, and this set has {len(split)}")
+    units = []
+    for mus in muscles.muscles:
+        mtu = reference_unit(mus.name).scaled(mtu_scale)
+        if not mus.split:
+            units.append(Unit(mus.label, mtu, FIBRE_TYPES[mus.fibre], mus.name))
+            continue
+        if len(fibres) != len(mus.shares):
+            raise ValueError(f"{len(fibres)} fibre types for {mus.name}'s {len(mus.shares)} fibre-type units")
+        mtu = mtu.with_force(plantarflexor_F0) if plantarflexor_F0 else mtu
+        for name, share, f, slot in zip(mus.unit_names(), mus.shares, fibres, FIBRE_SLOTS):
+            units.append(Unit(name, mtu.with_force(mtu.F0 * share), f, mus.name, slot))
     return units
 
 
@@ -420,7 +434,9 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     m.metabolic_scaling = scaling_for(settings)
     m.ankle_support = ankle_support
     m.plantarflexor_F0 = TRICEPS_SURAE_F0 if ankle_support == "strength" else None
-    m.units = problem_units(add_fibre_params(m, fibre_list), m.mtu_scale, m.plantarflexor_F0)
+    m.muscles = settings.muscles
+    check_available(m.muscles)
+    m.units = problem_units(add_fibre_params(m, fibre_list), m.mtu_scale, m.plantarflexor_F0, m.muscles)
     set_fibres(m, fibre_list)
     add_time_and_states(m, duration, nodes)
     t_disc = time.perf_counter()
@@ -603,4 +619,4 @@ def random_initial_guess(m: pyo.ConcreteModel, seed: int) -> None:
 
 def numeric_units(m: pyo.ConcreteModel) -> list[Unit]:
     """The model's units at the current trial's scale, with float architecture (for numpy)."""
-    return problem_units(m.fibre_list, pyo.value(m.mtu_scale), m.plantarflexor_F0)
+    return problem_units(m.fibre_list, pyo.value(m.mtu_scale), m.plantarflexor_F0, m.muscles)

@@ -206,7 +206,7 @@ def _study(args: argparse.Namespace) -> None:
     simulations.csv, the results' time series, the processed trials and their code are unchanged."""
     from pipelines.study.run import run_simulations
     sims, rows, batch, scaling = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only,
-                                                 scheduler=args.scheduler)
+                                                 settings=args.settings, scheduler=args.scheduler)
     by_id = {r["sim_id"]: r for r in rows}
     print(f"  {len(sims)} simulations: {batch['solved']} solved, "
           f"{batch['cached']} from the cache, {(sims.status != 'optimal').sum()} failed{executor_note(batch)}")
@@ -303,6 +303,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_scheduler_option(ap)
     ap.add_argument("--only", nargs="*", default=None,
                     help="a subset of the batch: cyclist, condition, fibres, cost or task terms")
+    from pipelines.study.simulate import add_muscles_option
+    add_muscles_option(ap)
     ap.add_argument("--allow", action="append", default=[], metavar="CHECK",
                     help="override a plausibility check of the processing on purpose (repeatable; "
                     "the report lists it; docs/bad-input.md)")
@@ -312,6 +314,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--rotate-lab", action="store_true",
                     help="rotate recordings whose lab frame is not x forward / y up into it")
     args = ap.parse_args(argv)
+    from dataclasses import replace
+    from model.defaults import DEFAULT_SETTINGS, muscle_set
+    from model.muscle_sets import MuscleSetError
+    try:
+        args.settings = replace(DEFAULT_SETTINGS, muscles=muscle_set(args.muscles))
+    except MuscleSetError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     default_raw = args.raw == Path("data/raw")
     if args.processed is None:  # another --raw must not mix with the cohort's processed trials
         args.processed = Path("data/processed") if default_raw else args.out / "processed"

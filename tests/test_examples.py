@@ -47,6 +47,25 @@ def test_the_readmes_python_runs_as_written(virtual_lab, tmp_path):
         assert p.returncode == 0, f"README block {k + 1}:\n{code}\n{p.stderr[-3000:]}"
 
 
+def test_the_readmes_muscle_set_runs_as_written(virtual_lab, tmp_path):
+    """The README's TOML muscle set, passed to `python -m pipelines.simulate --muscles`: it
+    solves, with the set's units (its soleus split 0.8 / 0.2 of the reference model's F0)."""
+    import json
+    (block,) = re.findall(r"```toml\n(.*?)```", (REPO / "README.md").read_text(), re.S)
+    (tmp_path / "mine.toml").write_text(block)
+    p = subprocess.run([sys.executable, "-m", "pipelines.simulate", "--trial", "C01_100rpm_13Nm",
+                        "--muscles", str(tmp_path / "mine.toml"), "--processed", str(virtual_lab[0] / "processed"),
+                        "--out", str(tmp_path / "out")], cwd=REPO, capture_output=True, text=True, timeout=600,
+                       env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-3000:]
+    (result,) = (tmp_path / "out").glob("*.json")
+    assert json.loads(result.read_text())["muscles"] == "soleus-mostly-slow"
+    (series,) = (tmp_path / "out").glob("*.csv")
+    header = series.read_text().splitlines()[0].split(",")
+    assert {c for c in header if c.endswith("_activation")} == {"soleus_pf1_activation", "soleus_pf2_activation",
+                                                                "df_activation"}
+
+
 def readme_prose_counts(text: str) -> tuple[int, int]:
     """(words, sentences) of the README's prose: without code blocks, tables, images and the
     markup of headings; a sentence ends at '.', '!' or '?' before a space or the line's end, or at

@@ -132,8 +132,10 @@ def test_write_storage_round_trip(tmp_path):
 
 def test_reproduce_with_only_the_real_cyclist(tmp_path, in_opensim):
     """`python -m pipelines.reproduce --raw DIR --out OUT` on a folder holding only the shared
-    cyclist: exit 0, four simulations with measured cadence and torque, the ankle support and the
-    reserve share, ankle-angle RMSE under 1.5 degrees."""
+    cyclist: exit 0, four simulations with each named muscle set (the study's, the whole
+    triceps surae) with measured cadence and torque, the ankle support and the reserve share,
+    ankle-angle RMSE under 1.5 degrees and the muscles' ankle torque r^2 above 0.95 with the
+    triceps surae; the report's section on both sets and their figures."""
     raw = tmp_path / "raw"
     _folder(raw, window=(0.0, 10.0))  # the whole recording (its steady part is 3.2-8.2 s)
     out = tmp_path / "out"
@@ -142,14 +144,24 @@ def test_reproduce_with_only_the_real_cyclist(tmp_path, in_opensim):
                        cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     sims = pd.read_csv(out / "results" / "simulations.csv")
-    assert len(sims) == 4 and set(sims.cyclist) == {"W01"} and (sims.status == "optimal").all()
+    assert len(sims) == 8 and set(sims.cyclist) == {"W01"} and (sims.status == "optimal").all()
+    assert sims.muscles.value_counts().to_dict() == {"study": 4, "triceps-surae": 4}
     meta = json.loads((out / "processed" / "W01" / "W01_s01c0101.json").read_text())
     assert np.allclose(sims.cadence_rpm, meta["cadence_rpm"]) and np.allclose(sims.torque_nm, meta["torque_nm"])
-    assert set(sims.ankle_support) <= {"reserve", "strength"} and sims.reserve_share.notna().all()
+    study, triceps = sims[sims.muscles == "study"], sims[sims.muscles == "triceps-surae"]
+    assert set(study.ankle_support) <= {"reserve", "strength"} and study.reserve_share.notna().all()
+    # with the whole triceps surae: no reserve wherever the capacity check allows it
+    capacity = meta["ankle_capacity_by_muscle_set"]["triceps-surae"]
+    for r in triceps.itertuples():
+        assert r.ankle_support == ("reserve" if capacity[r.fibres]["exceeded"] else "none"), r.sim_id
+        assert (r.reserve_share if r.ankle_support == "reserve" else 0.0) < study.reserve_share.min()
+    assert (triceps.ankle_torque_r2 > 0.95).all(), triceps.ankle_torque_r2
     assert not sims.study_condition.any()
     assert (sims.ankle_angle_rmse_deg < 1.5).all(), sims.ankle_angle_rmse_deg
-    assert "## A real cyclist" in (out / "REPORT.md").read_text()
+    report = (out / "REPORT.md").read_text()
+    assert "## A real cyclist" in report and "### The triceps-surae muscle set" in report
     assert (out / "figures" / "real_cyclist.png").is_file()
+    assert (out / "figures" / "real_cyclist_triceps-surae.png").is_file()
 
 
 @pytest.fixture(scope="module")

@@ -92,7 +92,7 @@ def test_isometric_task_needs_80_percent_of_F0(lab):
     r = abs(g.gasmed_r_moment_arm_ankle_dorsiflexion_m.iloc[k])
     print("peak force", F[k], "moment about the ankle", moment[k], "moment arm", r)
     # (rel 1e-7: the grid is written with 10 significant digits)
-    assert moment[k] / r == pytest.approx(0.8 * 3115.51, rel=1e-7)  # gasmed_r F0, LaiUhlrich2022
+    assert moment[k] / r == pytest.approx(0.8 * 3115.5147540983598, rel=1e-7)  # gasmed_r F0, LaiUhlrich2022
     # which the inverse dynamics see too: the ankle torque's change from rest (the foot's weight
     # is there all along) balances that moment, as a plantarflexor (negative) torque
     peak = g.load_ankle_dorsiflexion_Nm.iloc[k] - g.load_ankle_dorsiflexion_Nm.iloc[0]

@@ -7,6 +7,8 @@ What the study fixes is typed here, not read from the optimal-control code: the 
 plantarflexor units share gasmed_r's path and split its F0 equally, pf1 is the slow (or mixed)
 fibre and pf2 the fast (or mixed) one, the dorsiflexor is tibant_r with mixed fibres (study 2.2,
 2.4), and muscle-tendon length and moment arms come from the fitted paths scaled to the cyclist.
+With the triceps-surae set, each of gasmed_r, gaslat_r and soleus_r is split so, each unit with
+its own muscle's architecture and path, and the gastrocnemii's forces act at the knee too.
 
 Tolerances follow from the discretisation and Ipopt's tolerances (constr_viol_tol 1e-6 on every
 equality in SI units):
@@ -27,7 +29,10 @@ import numpy as np
 import pytest
 
 from model.activation import activation_rate
-from model.defaults import FAST, GASMED, MIXED, SLOW, TIBANT
+from dataclasses import replace
+
+from model.defaults import DEFAULT_SETTINGS, FAST, GASMED, MIXED, SLOW, TIBANT, TRICEPS_SURAE
+from model.muscle_tendon_unit import MuscleTendonUnit
 from model.force import tendon_force
 from model.metabolics import metabolic_rate, normalised_metabolic_rate
 from model.muscle_paths import load_paths
@@ -37,27 +42,41 @@ from model.results import solve
 from model.skeleton import generalised_forces, thigh_inputs
 from pipelines.study.simulate import load_inputs
 
-#: unit -> (OpenSim path, fibre type, share of that muscle's F0), per fibre combination (study 2.4)
+#: unit -> (OpenSim path, fibre type, share of that muscle's F0), per muscle set and fibre
+#: combination (study 2.4; the triceps-surae set: each muscle split as the study splits gasmed_r)
 EXPECTED_UNITS = {
-    "slow-fast": {"pf1": ("gasmed_r", SLOW, 0.5), "pf2": ("gasmed_r", FAST, 0.5), "df": ("tibant_r", MIXED, 1.0)},
-    "mixed-mixed": {"pf1": ("gasmed_r", MIXED, 0.5), "pf2": ("gasmed_r", MIXED, 0.5), "df": ("tibant_r", MIXED, 1.0)},
+    ("study", "slow-fast"): {"pf1": ("gasmed_r", SLOW, 0.5), "pf2": ("gasmed_r", FAST, 0.5),
+                             "df": ("tibant_r", MIXED, 1.0)},
+    ("study", "mixed-mixed"): {"pf1": ("gasmed_r", MIXED, 0.5), "pf2": ("gasmed_r", MIXED, 0.5),
+                               "df": ("tibant_r", MIXED, 1.0)},
+    ("triceps-surae", "slow-fast"): {
+        **{f"{m}_pf1": (f"{m}_r", SLOW, 0.5) for m in ("gasmed", "gaslat", "soleus")},
+        **{f"{m}_pf2": (f"{m}_r", FAST, 0.5) for m in ("gasmed", "gaslat", "soleus")},
+        "df": ("tibant_r", MIXED, 1.0)},
 }
-ARCHITECTURE = {"gasmed_r": GASMED, "tibant_r": TIBANT}
+#: the reference model's architecture (LaiUhlrich2022.osim, as OpenSim 4.6 reads it)
+ARCHITECTURE = {"gasmed_r": GASMED, "tibant_r": TIBANT,
+                "gaslat_r": MuscleTendonUnit("gaslat_r", F0=1575.0590163934401, l0=0.069, l_ts=0.374, alpha0=0.21022682),
+                "soleus_r": MuscleTendonUnit("soleus_r", F0=6194.8426229508204, l0=0.044000000006492297,
+                                             l_ts=0.28135, alpha0=0.38142888)}
 COORD = {"knee": "knee_flexion", "ankle": "ankle_dorsiflexion"}
-#: (trial, fibre combination, cost): a fast pedalling cycle (fibre speeds near the slow V0's
-#: reach), a slow heavy one, and the isometric ramp
-CASES = [("C01_140rpm_13Nm", "slow-fast", "meta"), ("C02_60rpm_44Nm", "mixed-mixed", "act"),
-         ("C01_isometric", "slow-fast", "meta")]
+#: (trial, fibre combination, cost, muscle set): a fast pedalling cycle (fibre speeds near the
+#: slow V0's reach), a slow heavy one, the isometric ramp, and the fast cycle with the whole
+#: triceps surae (biarticular gastrocnemii, monoarticular soleus)
+CASES = [("C01_140rpm_13Nm", "slow-fast", "meta", "study"), ("C02_60rpm_44Nm", "mixed-mixed", "act", "study"),
+         ("C01_isometric", "slow-fast", "meta", "study"),
+         ("C01_140rpm_13Nm", "slow-fast", "meta", "triceps-surae")]
+SETS = {"study": DEFAULT_SETTINGS, "triceps-surae": replace(DEFAULT_SETTINGS, muscles=TRICEPS_SURAE)}
 
 
 class Solved:
     """One solved case and everything recomputed from its series with numpy."""
 
-    def __init__(self, processed, trial, fibres, cost):
+    def __init__(self, processed, trial, fibres, cost, muscles):
         self.trial, subject = load_inputs(processed, trial)
         self.leg = subject.leg
         self.fibres, self.cost = fibres, cost
-        self.result = solve(build_problem(self.trial, subject, fibres, cost, seed=0))
+        self.result = solve(build_problem(self.trial, subject, fibres, cost, seed=0, settings=SETS[muscles]))
         assert self.result.ok, f"{trial} {fibres} {cost}: {self.result.message}"
         s = self.series = self.result.series
         self.t = s.time_s.to_numpy()
@@ -66,14 +85,17 @@ class Solved:
         self.q = {c: s[f"{j}_angle_rad"].to_numpy() for j, c in COORD.items()}
         self.qdot = {c: s[f"{j}_velocity_rad_s"].to_numpy() for j, c in COORD.items()}
         self.units = {}
-        for unit, (path_name, fibre, share) in EXPECTED_UNITS[fibres].items():
+        assert {c.removesuffix("_activation") for c in s.columns if c.endswith("_activation")} == set(
+            EXPECTED_UNITS[muscles, fibres])
+        for unit, (path_name, fibre, share) in EXPECTED_UNITS[muscles, fibres].items():
             base = ARCHITECTURE[path_name].scaled(scale)
             mtu = base.with_force(base.F0 * share)
             path = load_paths()[path_name].scaled(scale)
             l_mt = path.length(self.q)
             v_mt = path.lengthening_velocity(self.q, self.qdot)
             r_ankle = path.moment_arm("ankle_dorsiflexion", self.q)
-            self.units[unit] = dict(mtu=mtu, fibre=fibre, l_mt=l_mt, v_mt=v_mt, r_ankle=r_ankle)
+            r_knee = path.moment_arm("knee_flexion", self.q)
+            self.units[unit] = dict(mtu=mtu, fibre=fibre, l_mt=l_mt, v_mt=v_mt, r_ankle=r_ankle, r_knee=r_knee)
 
     def col(self, unit, name):
         return self.series[f"{unit}_{name}"].to_numpy()
@@ -142,7 +164,11 @@ def test_activation_dynamics_hold_with_each_units_own_time_constants(solved):
 def test_the_activation_check_tells_the_fibre_types_apart(solved):
     # the dynamics of a fibre with other time constants would leave a large residual: without
     # this, the check above could pass for a solution with the wrong time constants
-    for unit, u in solved.units.items():
+    # (a unit that stays inactive, e = a = 0, has no dynamics to tell: the triceps surae's slow
+    # soleus at 140 rpm; at least one unit of each type must be active)
+    active = {unit: u for unit, u in solved.units.items() if np.ptp(solved.col(unit, "activation")) > 0.05}
+    assert {u["fibre"].name for u in active.values()} == {u["fibre"].name for u in solved.units.values()}
+    for unit, u in active.items():
         a, e = solved.col(unit, "activation"), solved.col(unit, "excitation")
         for other in (SLOW, MIXED, FAST):
             if (other.tau_act, other.tau_deact) == (u["fibre"].tau_act, u["fibre"].tau_deact):
@@ -155,6 +181,9 @@ def test_muscle_ankle_torque_equals_inverse_dynamics_of_the_simulated_motion(sol
     s = solved.series
     tau_muscles = sum(u["r_ankle"] * solved.col(unit, "force_n") for unit, u in solved.units.items())
     np.testing.assert_allclose(s.ankle_muscle_torque_nm, tau_muscles, rtol=1e-6, atol=1e-4)
+    # the biarticular gastrocnemii act at the knee too, each with its own path's moment arm
+    tau_knee = sum(u["r_knee"] * solved.col(unit, "force_n") for unit, u in solved.units.items())
+    np.testing.assert_allclose(s.knee_muscle_torque_nm, tau_knee, rtol=1e-6, atol=1e-4)
     # inverse dynamics of what was simulated: the motion (q, u, forward differences of u) with
     # the thigh's motion and pedal force of the trial
     q, qd, qdd, F = solved.trial.arrays()
@@ -203,7 +232,7 @@ def test_the_reported_cost_integrals_are_the_trapezoid_of_the_reported_series(so
     # model's, fails here even when the solve succeeds
     s, terms, meta = solved.series, solved.result.terms, solved.trial.meta
     t = s.time_s.to_numpy()
-    units = ("pf1", "pf2", "df")
+    units = solved.units
     int_E = np.trapezoid(sum(s[f"{i}_metabolic_rate_w"].to_numpy() for i in units), t)
     int_a2 = np.trapezoid(sum(s[f"{i}_activation"].to_numpy() ** 2 for i in units), t)
     T = meta["duration_s"]

@@ -150,23 +150,26 @@ def fig4_data(processed: Path, seed: int = 0, rows: dict | None = None) -> pd.Da
     from the batch's results when given (`rows`, by sim_id), otherwise solved here."""
     from model.defaults import FIBRE_COMBINATIONS
     from pipelines.study.simulate import simulate
+    from pipelines.study.statistics import population_series
     trial = _isometric_trial(processed)
     out = []
     for cost in ("meta", "act"):
         for combo, types in FIBRE_COMBINATIONS.items():
-            sid = f"{trial}_{combo}_{cost}"
-            if rows is not None and sid in rows and rows[sid].get("status") == "optimal":
-                series = pd.read_csv(rows[sid]["series_file"])
+            # the batch's run of this trial, combination and cost, whatever its muscle set
+            found = [r for r in (rows or {}).values() if (r.get("trial"), r.get("fibres"), r.get("cost")) ==
+                     (trial, combo, cost) and r.get("status") == "optimal" and "scaling-reference" not in r["sim_id"]]
+            if found:
+                series, units = pd.read_csv(found[0]["series_file"]), found[0].get("muscle_units")
             else:
                 r = simulate(processed, trial, combo, cost, seed)
                 if not r.ok:
                     raise RuntimeError(f"{trial} {combo} {cost}: {r.message}")
-                series = r.series
+                series, units = r.series, None
+            act, exc = population_series(series, units), population_series(series, units, "excitation")
             for k, f in enumerate(types):
                 out.append(pd.DataFrame({"cost": cost, "fibres": combo, "unit": f"pf{k + 1}",
                                          "fibre_type": f.name, "time_s": series.time_s,
-                                         "activation": series[f"pf{k + 1}_activation"],
-                                         "excitation": series[f"pf{k + 1}_excitation"]}))
+                                         "activation": act[f"pf{k + 1}"], "excitation": exc[f"pf{k + 1}"]}))
     return pd.concat(out, ignore_index=True)
 
 

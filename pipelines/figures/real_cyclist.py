@@ -16,8 +16,15 @@ def non_study_trials(sims: pd.DataFrame) -> pd.DataFrame:
     return sims[(sims.task == "pedalling") & ~sims.study_condition.astype(bool)]
 
 
-def trial_of(sim_id: str) -> str:
-    return sim_id.rsplit("_", 2)[0]
+def with_muscles(rows: pd.DataFrame, muscles: str) -> pd.DataFrame:
+    """The rows simulated with that muscle set (model.defaults.MUSCLE_SETS)."""
+    return rows[rows.muscles.fillna("study") == muscles]
+
+
+def main_set(rows: pd.DataFrame) -> str:
+    """The set the figure's and report's single-plantarflexor parts show: the study's if it ran."""
+    sets = set(rows.muscles.fillna("study"))
+    return "study" if "study" in sets or not sets else sorted(sets)[0]
 
 
 def real_cyclist_figure(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list[Path]:
@@ -29,9 +36,10 @@ def real_cyclist_figure(sims: pd.DataFrame, rows: dict, processed: Path, out_dir
     from pipelines.figures.style import fibre_colour, save_figure
 
     others = non_study_trials(sims)
-    trials = sorted({trial_of(s) for s in others.sim_id})
+    trials = sorted(set(others.trial))
     if not trials:
         return []
+    others = with_muscles(others, main_set(others))
     fig, axes = plt.subplots(4, len(trials), figsize=(5.5 * len(trials), 11), squeeze=False, sharex=True)
     data = []
     for c, name in enumerate(trials):
@@ -57,7 +65,7 @@ def real_cyclist_figure(sims: pd.DataFrame, rows: dict, processed: Path, out_dir
         ax.axhline(0, color="0.7", lw=0.7)
         ax.set_ylabel("fibre velocity (m/s, + lengthening)")
         ax = axes[3, c]
-        for _, r in others[others.sim_id.str.startswith(name + "_")].iterrows():
+        for _, r in others[others.trial == name].iterrows():
             if r.status != "optimal":
                 continue
             s = pd.read_csv(rows[r.sim_id]["series_file"])
@@ -78,4 +86,65 @@ def real_cyclist_figure(sims: pd.DataFrame, rows: dict, processed: Path, out_dir
                  "activations\n(solid: min-metabolic-activation, dotted: min-activation)", fontsize=9)
     fig.tight_layout()
     table = pd.concat(data, ignore_index=True) if data else pd.DataFrame()
-    return save_figure(fig, table, out_dir, "real_cyclist")
+    paths = save_figure(fig, table, out_dir, "real_cyclist")
+    for muscles in sorted(set(non_study_trials(sims).muscles.fillna("study")) - {"study"}):
+        paths += muscle_set_figure(sims, rows, muscles, processed, out_dir)
+    return paths
+
+
+def muscle_set_figure(sims: pd.DataFrame, rows: dict, muscles: str, processed: Path,
+                      out_dir: Path) -> list[Path]:
+    """paper/figures/real_cyclist_<set>.png: each split muscle's fibre-type activations over the
+    crank cycle of the non-study trials simulated with that set (a row per muscle, a column per
+    trial and fibre combination; solid min-metabolic-activation, dotted min-activation), and
+    the ankle torque: inverse dynamics, the muscles' and the reserve's where it was used."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pipelines.figures.style import fibre_colour, save_figure
+
+    runs = with_muscles(non_study_trials(sims), muscles)
+    runs = runs[runs.status == "optimal"]
+    if not len(runs):
+        return []
+    units = rows[runs.sim_id.iloc[0]]["muscle_units"]
+    split = list(dict.fromkeys(u["muscle"] for u in units if u["slot"]))
+    cols = [(t, f) for t in sorted(set(runs.trial)) for f in sorted(set(runs.fibres), reverse=True)]
+    fig, axes = plt.subplots(len(split) + 1, len(cols), figsize=(4.6 * len(cols), 2.3 * (len(split) + 1)),
+                             squeeze=False, sharex=True)
+    data = []
+    for c, (trial, fibres) in enumerate(cols):
+        for _, r in runs[(runs.trial == trial) & (runs.fibres == fibres)].iterrows():
+            s = pd.read_csv(rows[r.sim_id]["series_file"])
+            x = np.degrees(load_trial(processed / trial.split("_")[0] / f"{trial}.csv").grid.crank_angle_rad.to_numpy())
+            ls = "-" if r.cost == "meta" else ":"
+            for k, muscle in enumerate(split):
+                ax = axes[k, c]
+                for u in (u for u in rows[r.sim_id]["muscle_units"] if u["muscle"] == muscle):
+                    a = s[f"{u['unit']}_activation"].to_numpy()
+                    ax.plot(x, a, color=fibre_colour(u["fibre"]), ls=ls, lw=1.6,
+                            label=f"{r.cost}: {u['slot']} ({u['fibre']})")
+                    data.append(pd.DataFrame({"trial": trial, "sim_id": r.sim_id, "muscle": muscle,
+                                              "unit": u["unit"], "fibre_type": u["fibre"], "cost": r.cost,
+                                              "crank_angle_deg": x, "activation": a}))
+                ax.set_ylim(-0.02, 1.02)
+                ax.set_ylabel(f"{muscle}\nactivation")
+            ax = axes[-1, c]
+            ax.plot(x, s.ankle_muscle_torque_nm, color="k", ls=ls, lw=1.6, label=f"{r.cost}: muscles")
+            if (s.ankle_reserve_torque_nm.abs() > 0).any():
+                ax.plot(x, s.ankle_reserve_torque_nm, color="C3", ls=ls, lw=1.2, label=f"{r.cost}: reserve")
+            if r.cost == "act":
+                ax.plot(x, s.ankle_torque_exp_nm, color="0.6", lw=3, alpha=0.6, label="inverse dynamics", zorder=0)
+        axes[0, c].set_title(f"{trial}, {fibres}", loc="left", fontsize=9)
+        axes[-1, c].set_ylabel("ankle torque (N m,\n+ dorsiflexion)")
+        axes[-1, c].set_xlabel("crank angle (deg; 0 = top dead centre)")
+        axes[-1, c].set_xticks(np.arange(0, 361, 90))
+        for ax in axes[:, c]:
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6, frameon=False)
+    fig.suptitle(f"A real cyclist with the {muscles} muscle set: each muscle's fibre-type activations "
+                 "(solid: min-metabolic-activation, dotted: min-activation)", fontsize=9)
+    fig.tight_layout()
+    table = pd.concat(data, ignore_index=True) if data else pd.DataFrame()
+    return save_figure(fig, table, out_dir, f"real_cyclist_{muscles}")
+

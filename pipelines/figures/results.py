@@ -104,23 +104,26 @@ def _pictograms(ax_row, processed: Path, trial: str, angles=PICTOGRAM_ANGLES) ->
 
 def fig5(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list[Path]:
     """Plantarflexor fibre activations over the crank cycle, mean +/- s.d. of the cyclists."""
+    from pipelines.study.statistics import population_series
     d = _ok(sims, task="pedalling")
+    d = d[d.condition.isin(CONDITION_ORDER)]
     recs = []
     crank = _crank_deg_of(processed, (rows[sid]["trial"] for sid in d.sim_id))
     for _, r in d.iterrows():
         s = pd.read_csv(rows[r.sim_id]["series_file"])
         th = crank[rows[r.sim_id]["trial"]]
+        population = population_series(s, rows[r.sim_id].get("muscle_units"))
         for unit, ftype in (("pf1", r.pf1_type), ("pf2", r.pf2_type)):
             recs.append(pd.DataFrame({"condition": r.condition, "cyclist": r.cyclist, "cost": r.cost,
                                       "fibres": r.fibres, "unit": unit, "fibre_type": ftype,
-                                      "crank_angle_deg": th, "activation": s[f"{unit}_activation"]}))
+                                      "crank_angle_deg": th, "activation": population[unit]}))
     data = pd.concat(recs, ignore_index=True)
     conds = [c for c in CONDITION_ORDER if c in set(data.condition)]
     fig = plt.figure(figsize=(9, 2.0 * len(conds) + 1.4))
     gs = fig.add_gridspec(len(conds) + 1, 8, height_ratios=[0.7] + [1] * len(conds))
     # the same four poses above each cost's column (the trial read once)
     _pictograms([fig.add_subplot(gs[0, i]) for i in range(8)], processed,
-                d[(d.condition == conds[0])].iloc[0].sim_id.rsplit("_", 2)[0], PICTOGRAM_ANGLES * 2)
+                d[(d.condition == conds[0])].iloc[0].trial, PICTOGRAM_ANGLES * 2)
     for k, c in enumerate(conds):
         for j, cost in enumerate(("meta", "act")):
             ax = fig.add_subplot(gs[k + 1, 4 * j:4 * j + 4])

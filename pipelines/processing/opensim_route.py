@@ -35,13 +35,13 @@ import os
 import sys
 import tempfile
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from model.defaults import GASMED, TIBANT
+from model.muscle_sets import reference_unit
 from model.leg import Leg, forward_kinematics, rot
 from pipelines.recordings.crank import CrankCircle, crank_torque, cycle_cadence_and_torque, fit_crank_circle
 from pipelines.processing import plausibility as PL
@@ -67,6 +67,9 @@ class OpenSimTrial:
     model_path: Path
     right: tuple[str, str]            # force and point column prefixes of the right pedal
     left: tuple[str, str] | None
+    #: reference-model name -> the name in the cyclist's model, of the study's two muscles and
+    #: those of the named muscle sets the model has (`route_muscles`)
+    muscles: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -131,12 +134,30 @@ def read_opensim_trial(subject: Subject, trial: Trial) -> OpenSimTrial:
                                  f"plantarflexor and dorsiflexor are {' and '.join(P.OPENSIM_MUSCLES)}",
                                  "scale a model that has them (e.g. reference_data/models/"
                                  "LaiUhlrich2022.osim) to the cyclist")
+    muscles = route_muscles(text)
     for body in P.OPENSIM_BODIES.values():
         if f'<Body name="{body}"' not in text:
             raise RecordingError(model_path, f"the model has no body {body}",
                                  "use a model of the Rajagopal/LaiUhlrich layout")
     return OpenSimTrial(ik=ik, loads=loads, model_path=model_path, right=right,
-                        left=_prefixes(loads, "left"))
+                        left=_prefixes(loads, "left"), muscles=muscles)
+
+
+def route_muscles(model_text: str) -> dict[str, str]:
+    """The study's two muscles (P.OPENSIM_MUSCLES) and every muscle of the named muscle sets
+    (model.defaults.MUSCLE_SETS) that a cyclist's model has, under its reference name or one of
+    its aliases there (a scaled model may rename one: gaslat140_r), reference name -> its name
+    in the model."""
+    import re
+    from model.defaults import MUSCLE_SETS
+    available = set(re.findall(r'<\w+Muscle\w* name="([^"]+)"', model_text))
+    out = {m: m for m in P.OPENSIM_MUSCLES}
+    for s in MUSCLE_SETS.values():
+        for m in s.muscles:
+            name = s.model_name(m.name, available)
+            if name is not None:
+                out.setdefault(m.name, name)
+    return out
 
 
 # --- OpenSim's kinematics ------------------------------------------------------------------------
@@ -185,7 +206,7 @@ def poses_in_ground(ot: OpenSimTrial, coords: dict[str, np.ndarray], loaded=None
     cs = model.getCoordinateSet()
     bodies = model.getBodySet()
     names = dict(P.OPENSIM_BODIES)
-    muscles = {m: model.getMuscles().get(m) for m in P.OPENSIM_MUSCLES}
+    muscles = {m: model.getMuscles().get(name) for m, name in (ot.muscles or {m: m for m in P.OPENSIM_MUSCLES}).items()}
     n = len(ot.ik.time)
     out = {k: (np.zeros((n, 3, 3)), np.zeros((n, 3))) for k in names}
     lengths = {m: np.zeros(n) for m in muscles}
@@ -202,13 +223,15 @@ def poses_in_ground(ot: OpenSimTrial, coords: dict[str, np.ndarray], loaded=None
     return {"frames": out, "lengths": lengths}
 
 
-def muscle_values(path: Path, loaded=None) -> dict[str, dict[str, float]]:
-    """F0, l0, l_ts of the route's muscles in a model, as OpenSim reads them (`loaded`:
+def muscle_values(path: Path, loaded=None, names: dict[str, str] | None = None) -> dict[str, dict[str, float]]:
+    """F0, l0, l_ts of the route's muscles in a model, as OpenSim reads them, by reference name
+    (`names`: reference name -> name in the model, default the study's two; `loaded`:
     _load_model(path) if the caller has it)."""
     _, model, _ = loaded or _load_model(path)
     ms = model.getMuscles()
-    return {m: {"F0": ms.get(m).getMaxIsometricForce(), "l0": ms.get(m).getOptimalFiberLength(),
-                "l_ts": ms.get(m).getTendonSlackLength()} for m in P.OPENSIM_MUSCLES}
+    names = names or {m: m for m in P.OPENSIM_MUSCLES}
+    return {m: {"F0": ms.get(n).getMaxIsometricForce(), "l0": ms.get(n).getOptimalFiberLength(),
+                "l_ts": ms.get(n).getTendonSlackLength(), "name_in_model": n} for m, n in names.items()}
 
 
 def model_anthropometry(path: Path, loaded=None) -> dict[str, float]:
@@ -342,7 +365,7 @@ def process_opensim_trial(subject: Subject, trial: Trial, checks: Checks | None 
     point = lowpass(at(_xyz(ot.loads, ot.right[1])), rate)
     where = ot.loads.path
     # from the model's default state, before poses_in_ground moves it through the trial
-    mv, anth = muscle_values(ot.model_path, loaded), model_anthropometry(ot.model_path, loaded)
+    mv, anth = muscle_values(ot.model_path, loaded, ot.muscles), model_anthropometry(ot.model_path, loaded)
     pg = poses_in_ground(ot, coords, loaded)
     other = pg["frames"].get("other_foot", (None, None))[1]
     checks.enforce(PL.check_pedal_on_the_foot(point, pg["frames"]["foot"][1], other, force, f"{where} with {ot.ik.path.name}"),
@@ -386,14 +409,14 @@ def process_opensim_trial(subject: Subject, trial: Trial, checks: Checks | None 
     else:
         torque = 2 * torque  # bilateral symmetry, as the virtual lab's conditions
     # muscle paths: the reference fit scaled by the scale tool's factor; its difference
-    ref = {"gasmed_r": GASMED, "tibant_r": TIBANT}
+    ref = {m: reference_unit(m) for m in mv}
     factors = {m: (v["l0"] + v["l_ts"]) / (ref[m].l0 + ref[m].l_ts) for m, v in mv.items()}
     scale = factors["gasmed_r"]
     from model.muscle_paths import load_paths
     paths = load_paths()
     angles = {"knee_flexion": q[sel, 6], "ankle_dorsiflexion": q[sel, 7]}
     path_diff = {m: float(np.sqrt(np.mean((paths[m].scaled(scale).length(angles) - pg["lengths"][m][sel]) ** 2)))
-                 for m in P.OPENSIM_MUSCLES}
+                 for m in mv if m in paths}
     sm = SubjectModel(subject=subject.id, mass=anth["mass_kg"], leg=leg, markers={}, weights={},
                       mtu_scale=float(scale), scale={"mtu_gasmed_r": factors["gasmed_r"],
                                                      "mtu_tibant_r": factors["tibant_r"]},
@@ -404,6 +427,8 @@ def process_opensim_trial(subject: Subject, trial: Trial, checks: Checks | None 
             "steady_start_s": steady[0], "steady_end_s": steady[1], "steady_cycles": len(cycles),
             "steady_cadence_rpm": [float(x) for x in rpm],
             "mtu_scale_tibant_r": factors["tibant_r"],
+            "mtu_scale_by_muscle": factors,
+            "muscle_names_in_model": {m: v["name_in_model"] for m, v in mv.items()},
             "path_rmse_vs_scaled_model_m": path_diff, **spread,
             "subtalar_range_deg": _range_deg(coords, "subtalar_angle_r", sel),
             "mtp_range_deg": _range_deg(coords, "mtp_angle_r", sel)}

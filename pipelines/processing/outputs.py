@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from model.defaults import TRICEPS_SURAE_F0
+from model.defaults import MUSCLE_SETS, STUDY_MUSCLES, TRICEPS_SURAE_F0
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 
 
@@ -51,8 +51,11 @@ def write_trial(out: Path, name: str, grid: pd.DataFrame, meta: dict) -> None:
 
 def add_ankle_checks(meta: dict, grid: pd.DataFrame, csv: Path, support_if_exceeded: str = "none") -> dict:
     """The trial's ankle demand against the muscles' capacity (pipelines.processing.
-    ankle_capacity), before any simulation, and the ankle support its simulations use: "none"
-    for the study's trials, `support_if_exceeded` for others whose demand exceeds the capacity."""
+    ankle_capacity), before any simulation, with the study's muscles and every named set
+    (model.defaults.MUSCLE_SETS), and the ankle support its simulations with the study's muscles
+    use: "none" for the study's trials, `support_if_exceeded` for others whose demand exceeds
+    the capacity. Simulations decide it again for their own fibres and muscles
+    (ankle_capacity.ankle_support_for), from `ankle_support_if_exceeded`."""
     from pipelines.processing.processed import ProcessedTrial
     from pipelines.processing.ankle_capacity import capacity_check, check_all
     trial = ProcessedTrial(meta=meta, grid=grid, path=csv)
@@ -68,5 +71,8 @@ def add_ankle_checks(meta: dict, grid: pd.DataFrame, csv: Path, support_if_excee
               f"{', '.join(f'{a:g}-{b:g}' for a, b in c['crank_angle_ranges_deg'])} deg), by up to "
               f"{c['max_excess_nm']:.1f} N m" + ("" if study else f"; simulated with ankle support "
                                                   f"'{support_if_exceeded}'"))
+    by_set = {name: check_all(trial, s) for name, s in MUSCLE_SETS.items() if s != STUDY_MUSCLES}
     return meta | {"ankle_capacity": checks, "ankle_capacity_strength_setting": strength,
+                   "ankle_capacity_by_muscle_set": by_set,
+                   "ankle_support_if_exceeded": support_if_exceeded,
                    "ankle_support": "none" if study or not exceeded else support_if_exceeded}

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipelines.figures.real_cyclist import non_study_trials, trial_of
+from pipelines.figures.real_cyclist import main_set, non_study_trials, with_muscles
 from pipelines.processing.processed import load_trial
 
 
@@ -20,17 +20,18 @@ def _fmt(x, nd=3) -> str:
 def real_cyclist_section(sims: pd.DataFrame, processed: Path, out: Path, stage_seconds: dict) -> list[str]:
     """The report's section: per non-study trial, what the route measured, the capacity check,
     tracking, slow/fast ratios under both costs, fibre velocities and timings."""
-    others = non_study_trials(sims)
-    if not len(others):
+    every_set = non_study_trials(sims)
+    if not len(every_set):
         return []
+    others = with_muscles(every_set, main_set(every_set))
     L = ["## A real cyclist", "",
          "Trials outside the study's six conditions run in the same batch (both fibre combinations x "
          "both costs) and are reported here, apart from Table 1 and its statistics. The real seated "
          "sprint (Wilkinson, subject 01, trial c0101; Apache-2.0, reference_data/wilkinson-seated-sprint) "
          "comes in by the OpenSim route (docs/biomechanics-pipeline.md).", ""]
-    for name in sorted({trial_of(s) for s in others.sim_id}):
+    for name in sorted(set(others.trial)):
         tr = load_trial(processed / name.split("_")[0] / f"{name}.csv")
-        meta, g = tr.meta, others[others.sim_id.str.startswith(name + "_")]
+        meta, g = tr.meta, others[others.trial == name]
         route = meta.get("opensim_route", {})
         L.append(f"**{name}** ({meta.get('route', 'markers')} route): measured {meta['cadence_rpm']:.1f} rpm and "
                  f"{meta['torque_nm']:.1f} N m mean crank torque ({meta.get('power_w', float('nan')):.0f} W), "
@@ -87,4 +88,78 @@ def real_cyclist_section(sims: pd.DataFrame, processed: Path, out: Path, stage_s
         L.append("")
     if (out / "figures" / "real_cyclist.png").is_file():
         L += ["![A real cyclist](figures/real_cyclist.png)", ""]
+    for muscles in sorted(set(every_set.muscles.fillna("study")) - {main_set(every_set)}):
+        L += muscle_set_lines(every_set, muscles, processed, out)
     return L
+
+
+def muscle_set_lines(sims: pd.DataFrame, muscles: str, processed: Path, out: Path) -> list[str]:
+    """The non-study trials with another muscle set (model.defaults.MUSCLE_SETS): the capacity
+    check with its muscles, the support used, the reserve share beside the study set's, tracking,
+    and which fibre type each muscle favours under each cost."""
+    from model.defaults import MUSCLE_SETS
+    from model.muscle_sets import reference_muscles
+    runs = with_muscles(sims, muscles)
+    s = MUSCLE_SETS.get(muscles)
+    L = [f"### The {muscles} muscle set", "",
+         f"The same trials with the muscle set `{muscles}`" + (f" ({s.description})" if s else "") +
+         ", each split muscle's units taking the fibre combination's types and its own F0, l0, "
+         "tendon slack length and pennation from the reference model; the scaling rule's s_meta "
+         "comes from the set's own reference simulation.", ""]
+    for name in sorted(set(runs.trial)):
+        tr = load_trial(processed / name.split("_")[0] / f"{name}.csv")
+        g = runs[runs.trial == name]
+        study = sims[(sims.trial == name) & (sims.muscles.fillna("study") == "study")]
+        L.append(f"**{name}**")
+        for fib, c in tr.meta.get("ankle_capacity_by_muscle_set", {}).get(muscles, {}).items():
+            if not c["exceeded"]:
+                L.append(f"- Capacity check ({fib}): the set can give the demand (peak plantarflexor demand "
+                         f"{c['peak_plantarflexor_demand_nm']:.0f} N m) over the whole cycle.")
+                continue
+            L.append(f"- Capacity check ({fib}): the demand exceeds the set's capacity over "
+                     f"{100 * c['fraction_of_cycle']:.0f} % of the cycle (crank angles "
+                     f"{', '.join(f'{a:g}-{b:g}' for a, b in c['crank_angle_ranges_deg'])} deg), by up to "
+                     f"{c['max_excess_nm']:.1f} N m (demand {c['demand_at_max_nm']:.0f}, capacity "
+                     f"{c['capacity_at_max_nm']:.0f} N m at {c['crank_angle_at_max_deg']:.0f} deg): "
+                     f"{100 * c['excess_share_of_demand']:.1f} % of the cycle's ankle torque.")
+            if s is not None:
+                extra = {m: u.F0 for m, u in reference_muscles().items()
+                         if m in PLANTARFLEXOR_SYNERGISTS and m not in {x.name for x in s.muscles}}
+                L.append("  The reference model's other ankle plantarflexors would close it at full "
+                         "activation with a moment arm above " + ", ".join(
+                             f"{m} {1000 * c['max_excess_nm'] / F0:.1f} mm (F0 {F0:.0f} N)"
+                             for m, F0 in extra.items()) + "; their paths are not fitted, so the set "
+                         "does not have them.")
+        L.append("- Ankle support and the reserve's share of the net ankle torque: " + "; ".join(
+            f"{r.fibres} {r.cost}: {r.ankle_support}, {_fmt(r.reserve_share if r.ankle_support == 'reserve' else 0.0)}"
+            f" (study set {_fmt(_study_value(study, r, 'reserve_share'))})" for _, r in g.iterrows()) + ".")
+        ok = g[g.status == "optimal"]
+        L.append(f"- Tracking: ankle angle RMSE {_fmt(ok.ankle_angle_rmse_deg.min())}-{_fmt(ok.ankle_angle_rmse_deg.max())} deg; "
+                 f"muscles' ankle torque against inverse dynamics r^2 {_fmt(ok.ankle_torque_r2.min(), 3)}-"
+                 f"{_fmt(ok.ankle_torque_r2.max(), 3)}; {len(ok)} of {len(g)} solved.")
+        sf = ok[ok.fibres == "slow-fast"]
+        for _, r in sf.iterrows():
+            cost = {"meta": "min-metabolic-activation", "act": "min-activation"}[r.cost]
+            per = []
+            for m in (s.split_muscles if s is not None else ()):
+                a1, a2 = r.get(f"mean_act_{m.label}pf1"), r.get(f"mean_act_{m.label}pf2")
+                slow, fast = (a1, a2) if r.pf1_type == "slow" else (a2, a1)
+                favours = "slow" if slow > fast else "fast"
+                per.append(f"{m.name} {favours} (slow {_fmt(slow)}, fast {_fmt(fast)})")
+            L.append(f"- {cost}, slow-fast: mean activations favour " + "; ".join(per) +
+                     f"; the F0-weighted populations of all its split muscles, slow/fast {_fmt(r.mean_act_pf1 / r.mean_act_pf2)}.")
+        L.append("")
+    figure = out / "figures" / f"real_cyclist_{muscles}.png"
+    if figure.is_file():
+        L += [f"![A real cyclist, {muscles}](figures/{figure.name})", ""]
+    return L
+
+
+#: plantarflexors of the reference model beside the triceps surae (its muscles with an ankle
+#: plantarflexion moment arm that are not gastrocnemius or soleus)
+PLANTARFLEXOR_SYNERGISTS = ("tibpost_r", "perlong_r", "perbrev_r", "fdl_r", "fhl_r")
+
+
+def _study_value(study: pd.DataFrame, r, column: str) -> float:
+    m = study[(study.fibres == r.fibres) & (study.cost == r.cost)]
+    return float(m[column].iloc[0]) if len(m) else float("nan")

@@ -81,6 +81,20 @@ def scaling_rule_lines(scaling: dict | None, sims: pd.DataFrame) -> list[str]:
     return L + [""]
 
 
+def _muscle_set_lines(settings) -> list[str]:
+    """Which muscles the study's simulations had (model.defaults.MUSCLE_SETS; --muscles)."""
+    if settings is None:
+        return []
+    s = settings.muscles
+    line = (f"Muscle set: `{s.name}`" + (f" ({s.description})" if s.description else "") + ": " +
+            ", ".join(m.name + (f" as {' + '.join(m.unit_names())}" if m.split else f" ({m.fibre})")
+                      for m in s.muscles) + ".")
+    if s.name != "study":
+        line += (" Table 1 and the figures read each fibre population over its split muscles "
+                 "(mean_act_pf1, mean_act_pf2: the units' mean activations weighted by their F0).")
+    return [line]
+
+
 def write_report(out: Path, study: dict, stage_seconds: dict[str, float], processed: Path,
                  validation: Path | None = None) -> Path:
     sims, t1, stats = study["sims"], study["table1"], study["stats"]
@@ -98,7 +112,8 @@ def write_report(out: Path, study: dict, stage_seconds: dict[str, float], proces
          f"{(sims.status == 'error').sum()} raised an error"
          f"{f'; {(~in_study).sum()} of them outside the study conditions (section A real cyclist)' if (~in_study).any() else ''}. "
          "The study's text counts 64 "
-         "(five conditions), but it describes and tabulates six, so all six were run.", ""]
+         "(five conditions), but it describes and tabulates six, so all six were run.", "",
+         *_muscle_set_lines(study.get("settings")), ""]
     # findings
     L += ["## Findings", ""]
     if len(t1):

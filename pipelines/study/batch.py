@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 
-from model.defaults import DEFAULT_SETTINGS, FAST, FIBRE_COMBINATIONS, MIXED, SLOW, ModelSettings
+from model.defaults import (DEFAULT_SETTINGS, FAST, FIBRE_COMBINATIONS, MIXED, SLOW, STUDY_MUSCLES,
+                            ModelSettings)
 from model.fibres import FibreType
 from pipelines import REPOSITORY
 from pipelines.runtime.atomic import write_text_atomic
@@ -68,25 +69,44 @@ class Job:
     def fibre_types(self) -> tuple[FibreType, ...]:
         return FIBRE_COMBINATIONS.get(self.fibres) or SENSITIVITY[self.fibres]
 
+    @property
+    def muscles(self) -> str:
+        return self.settings.muscles.name
+
+
+def sim_id(trial: str, fibres: str, cost: str, settings: ModelSettings) -> str:
+    """trial_fibres_cost, and the muscle set's name after it unless it is the study's."""
+    suffix = "" if settings.muscles == STUDY_MUSCLES else f"_{settings.muscles.name}"
+    return f"{trial}_{fibres}_{cost}{suffix}"
+
+
+def beyond_the_study(meta: dict) -> bool:
+    """A pedalling trial outside the study's design (a real cyclist's recording): simulated with
+    every named muscle set beside the batch's own (pipelines.study.run.run_simulations)."""
+    return meta["task"] == "pedalling" and not meta.get("study_condition", False)
+
 
 def study_jobs(processed: Path, sensitivity: bool = True, seed: int = 0,
-               settings: ModelSettings = DEFAULT_SETTINGS) -> list[Job]:
+               settings: ModelSettings = DEFAULT_SETTINGS, only_beyond_study: bool = False) -> list[Job]:
     """Every simulation of the study for the processed trials present, with these settings (a
-    min-activation job without the eq. 2.4 constants: model.cost_scaling.settings_for_cost)."""
+    min-activation job without the eq. 2.4 constants: model.cost_scaling.settings_for_cost);
+    `only_beyond_study`: only the trials outside the study's design (`beyond_the_study`)."""
     from model.cost_scaling import settings_for_cost
     jobs = []
     for csv in sorted(processed.glob("*/*.csv")):
         trial = csv.stem
         meta = json.loads(csv.with_suffix(".json").read_text())
         task = meta["task"]
+        if only_beyond_study and not beyond_the_study(meta):
+            continue
         for fibres in FIBRE_COMBINATIONS:
             for cost in ("act", "meta"):
-                jobs.append(Job(f"{trial}_{fibres}_{cost}", task, trial, fibres, cost, seed,
+                jobs.append(Job(sim_id(trial, fibres, cost, settings), task, trial, fibres, cost, seed,
                                 settings_for_cost(settings, cost)))
         if sensitivity and (meta["subject"], meta["trial"]) == SENSITIVITY_TRIAL:
             for variant in SENSITIVITY:
                 for cost in ("act", "meta"):
-                    jobs.append(Job(f"{trial}_{variant}_{cost}", "sensitivity", trial, variant, cost, seed,
+                    jobs.append(Job(sim_id(trial, variant, cost, settings), "sensitivity", trial, variant, cost, seed,
                                     settings_for_cost(settings, cost)))
     return jobs
 
@@ -133,9 +153,18 @@ def run_job(job: Job, processed: Path, key: str) -> tuple:
             break
     extra = {**asdict(job), "seed": result.seed, "attempts": attempts, "cache_key": key,
              "pf1_type": job.fibre_types[0].name, "pf2_type": job.fibre_types[1].name,
+             "muscles": job.muscles, "muscle_units": muscle_units(job),
              "wall_s": time.perf_counter() - t0, "computed_on": machine_description(),
              "computed_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
     return result, extra
+
+
+def muscle_units(job: Job) -> list[dict]:
+    """The job's units: name, muscle (reference-model name), fibre slot (None: not split), fibre
+    type and F0 (N, the reference model's, unscaled: scaling leaves F0 alone)."""
+    from model.ocp import problem_units
+    return [{"unit": u.name, "muscle": u.path, "slot": u.slot, "fibre": u.fibre.name, "F0_n": u.mtu.F0}
+            for u in problem_units(job.fibre_types, 1.0, None, job.settings.muscles)]
 
 
 def classify(outcome: Outcome) -> str:

@@ -125,9 +125,10 @@ def _jobs(folder: Path, settings, conditions, cyclists):
 def _peak_activation_crank_deg(r, trial_csv: Path) -> float:
     if r["status"] != "optimal":
         return math.nan
-    s = pd.read_csv(r["series_file"], usecols=["pf1_activation", "pf2_activation"])
+    from pipelines.study.statistics import population_series
+    a = population_series(pd.read_csv(r["series_file"]), r.get("muscle_units"))
     g = pd.read_csv(trial_csv, usecols=["crank_angle_rad"])
-    k = int(np.argmax(s.pf1_activation.to_numpy() + s.pf2_activation.to_numpy()))
+    k = int(np.argmax(a["pf1"] + a["pf2"]))
     return float(np.degrees(g.crank_angle_rad.to_numpy()[k]) % 360.0)
 
 

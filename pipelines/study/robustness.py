@@ -291,10 +291,12 @@ def _order(row: dict) -> str | None:
     """The isometric ramp's recruitment order (pipelines.study.findings.recruitment_order)."""
     if row.get("task") != "isometric" or row.get("status") != "optimal":
         return None
+    from pipelines.study.statistics import population_series
     s = pd.read_csv(row["series_file"])
+    a = population_series(s, row.get("muscle_units"))
     slow = "pf1" if row.get("pf1_type") == "slow" else "pf2"
     fast = "pf2" if slow == "pf1" else "pf1"
-    return recruitment_order(s.time_s.to_numpy(), s[f"{slow}_activation"].to_numpy(), s[f"{fast}_activation"].to_numpy())
+    return recruitment_order(s.time_s.to_numpy(), a[slow], a[fast])
 
 
 def _rows(sims: pd.DataFrame, points: list[Point]) -> pd.DataFrame:

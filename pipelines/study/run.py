@@ -14,7 +14,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from model.defaults import DEFAULT_SETTINGS, REFERENCE_SIMULATION, ModelSettings
+from dataclasses import replace
+
+from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, ModelSettings
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.study.batch import Job, merge_batch_stats, run_batch, study_jobs
 from pipelines.runtime.executor import SchedulerUnreachable, add_scheduler_option, executor_note, make_executor
@@ -23,7 +25,8 @@ from pipelines.study.statistics import simulations_table
 
 def _fields(j: Job) -> dict[str, str]:
     cyclist, condition = j.trial.split("_", 1)
-    return {"cyclist": cyclist, "condition": condition, "fibres": j.fibres, "cost": j.cost, "task": j.task}
+    return {"cyclist": cyclist, "condition": condition, "fibres": j.fibres, "cost": j.cost, "task": j.task,
+            "muscles": j.muscles}
 
 
 def select(jobs: list[Job], only: list[str] | None) -> list[Job]:
@@ -77,9 +80,10 @@ def reference_job(trial: str, settings: ModelSettings, seed: int = 0) -> Job:
     """The rule's reference simulation: `trial`, slow-fast, min-activation, with `settings` (only
     their curves and peak efficiencies matter: they fix the metabolic term at that optimum)."""
     from model.cost_scaling import settings_for_cost
+    from pipelines.study.batch import sim_id
     fibres = REFERENCE_SIMULATION[2]
-    return Job(f"{trial}_{fibres}_act_scaling-reference", "pedalling", trial, fibres, "act", seed,
-               settings_for_cost(settings, "act"))
+    return Job(sim_id(trial, fibres, "act", settings) + "_scaling-reference", "pedalling", trial, fibres,
+               "act", seed, settings_for_cost(settings, "act"))
 
 
 def rule_from_row(settings: ModelSettings, row: dict, note: str = "",
@@ -108,11 +112,38 @@ def scaled_study_settings(processed: Path, cache: Path, settings: ModelSettings 
     (model/cost_scaling.py). `beside`: jobs that do not depend on the rule, run with the
     reference (their results are cached; the report of that run is the returned dict's
     "batch")."""
+    (derived, info), = scaled_settings_of(processed, cache, [settings], workers, progress, seed, executor, beside)
+    return derived, info
+
+
+def scaled_settings_of(processed: Path, cache: Path, settings: list[ModelSettings],
+                       workers: int | None = None, progress: bool = True, seed: int = 0,
+                       executor=None, beside: list[Job] | tuple = ()) -> list[tuple[ModelSettings, dict]]:
+    """`scaled_study_settings` for several settings at once (each muscle set has its own
+    reference simulation), their references solved in one batch with `beside`; the batch's
+    report is the first entry's "batch"."""
     trial, note = reference_trial(processed)
-    job = reference_job(trial, settings, seed)
-    rows, stats = run_batch(processed, cache, [job, *beside], workers, progress, executor=executor)
-    derived, info = rule_from_row(settings, rows[0], note)
-    return derived, info | {"batch": stats}
+    refs = [reference_job(trial, s, seed) for s in settings]
+    rows, stats = run_batch(processed, cache, [*refs, *beside], workers, progress, executor=executor)
+    out = [rule_from_row(s, row, note) for s, row in zip(settings, rows)]
+    out[0][1]["batch"] = stats
+    return out
+
+
+def other_muscle_sets(settings: ModelSettings) -> list[ModelSettings]:
+    """The settings with each named muscle set other than their own (model.defaults.MUSCLE_SETS):
+    the trials beyond the study's design run with these too (pipelines.study.batch.beyond_the_study)."""
+    return [replace(settings, muscles=s) for s in MUSCLE_SETS.values() if s != settings.muscles]
+
+
+def batch_jobs(processed: Path, sensitivity: bool, settings: ModelSettings,
+               others: list[ModelSettings]) -> list[Job]:
+    """The study's jobs with `settings`, and those of the trials beyond its design with each of
+    `others`."""
+    jobs = study_jobs(processed, sensitivity, settings=settings)
+    for s in others:
+        jobs += study_jobs(processed, False, settings=s, only_beyond_study=True)
+    return jobs
 
 
 def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None = None,
@@ -123,19 +154,24 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
     min-activation jobs beside it (eq. 2.3 reads none of the rule's constants:
     model.cost_scaling.settings_for_cost), then the rest of the batch with those constants
     (solved or from the cache) and paper/results/simulations.csv, rewritten only when its
-    content changed. Returns (simulations table, result rows, batch stats of both parts, the
-    scaling rule as applied: its report entries and "settings"). `scheduler`: as
+    content changed. The trials beyond the study's design (a real cyclist's) run with every
+    other named muscle set too, each with its own scaling rule (`other_muscle_sets`). Returns
+    (simulations table, result rows, batch stats of both parts, the scaling rule as applied:
+    its report entries, "settings" and, per other muscle set, "other_sets"). `scheduler`: as
     pipelines.runtime.executor.make_executor (None: a Dask LocalCluster)."""
+    candidates = other_muscle_sets(settings)
+    before_rule = select(batch_jobs(processed, sensitivity, settings, candidates), only)
+    others = [s for s in candidates if any(j.settings.muscles == s.muscles for j in before_rule)]
     # one executor for both parts: a LocalCluster starts once (only if either has work), sized
     # for the whole batch
     with make_executor(workers, scheduler) as ex:
         if hasattr(ex, "expect"):
-            ex.expect(len(study_jobs(processed, sensitivity)))
-        before_rule = select(study_jobs(processed, sensitivity, settings=settings), only)
-        # beside the reference: the jobs that need no rule
-        settings, scaling = scaled_study_settings(processed, cache, settings, workers, progress, executor=ex,
-                                                  beside=[j for j in before_rule if j.cost == "act"])
-        jobs = select(study_jobs(processed, sensitivity, settings=settings), only)
+            ex.expect(len(before_rule))
+        # beside the references: the jobs that need no rule
+        (settings, scaling), *scaled_others = scaled_settings_of(
+            processed, cache, [settings, *others], workers, progress, executor=ex,
+            beside=[j for j in before_rule if j.cost == "act"])
+        jobs = select(batch_jobs(processed, sensitivity, settings, [s for s, _ in scaled_others]), only)
         rows, batch_stats = run_batch(processed, cache, jobs, workers, progress, executor=ex)
     batch_stats = merge_batch_stats(scaling.pop("batch"), batch_stats)
     sims = simulations_table(rows, processed)
@@ -143,7 +179,8 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
     text = sims.to_csv(index=False, float_format="%.6g")
     if not csv.is_file() or csv.read_text() != text:
         write_text_atomic(csv, text)
-    return sims, rows, batch_stats, scaling | {"settings": settings}
+    return sims, rows, batch_stats, scaling | {"settings": settings, "other_sets": {
+        s.muscles.name: info | {"settings": s} for s, info in scaled_others}}
 
 
 def study_statistics(sims: pd.DataFrame, out: Path) -> dict:

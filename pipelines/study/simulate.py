@@ -1,4 +1,5 @@
-"""One simulation: `python -m pipelines.simulate --trial C01_60rpm_13Nm --fibres slow-fast --cost meta`.
+"""One simulation: `python -m pipelines.simulate --trial C01_60rpm_13Nm --fibres slow-fast --cost meta`
+(`--muscles triceps-surae`, or a .toml of your own: model/muscle_sets.py).
 
 Builds the optimal-control problem for a processed trial, solves it, and writes
 `<out>/<trial>_<fibres>_<cost>_s<seed>.json` (scalars: status, Ipopt's message and iterations,
@@ -13,7 +14,10 @@ import json
 import sys
 from pathlib import Path
 
-from model.defaults import DEFAULT_SETTINGS, ModelSettings
+from dataclasses import replace
+
+from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, STUDY_MUSCLES, ModelSettings, muscle_set
+from model.muscle_sets import MuscleSetError
 from model.ocp import build_model, set_fibres, set_trial
 from model.results import Result, solve
 from model.solver import SOLVER_ROUTES
@@ -35,7 +39,8 @@ MAX_MODELS = 6
 
 def model_for(fibres, cost, nodes: int, ankle_support: str = "none",
               settings: ModelSettings = DEFAULT_SETTINGS):
-    """The process's model of this structure (built at first use) with these fibres in it."""
+    """The process's model of this structure (built at first use) with these fibres in it; the
+    settings' muscle set is part of the structure."""
     from model.defaults import FIBRE_COMBINATIONS
     from model.ocp import set_ankle_support, set_cost_constants, structure_key_settings
     n = len(FIBRE_COMBINATIONS[fibres] if isinstance(fibres, str) else tuple(fibres))
@@ -65,12 +70,13 @@ def simulate(processed: Path, trial: str, fibres: str, cost: str, seed: int = 0,
              ankle_support: str | None = None,
              settings: ModelSettings = DEFAULT_SETTINGS) -> Result:
     """One simulation in this process's model of its structure (`model_for`). `ankle_support`:
-    None takes the processed trial's ("none" for the study's trials; see
-    pipelines.processing.process.add_ankle_checks). `settings`: the model's constants
-    (model.defaults.ModelSettings)."""
+    None: as the capacity check of the trial with these fibres and the settings' muscles decides
+    ("none" for the study's trials; pipelines.processing.ankle_capacity.ankle_support_for). `settings`: the model's
+    constants and muscles (model.defaults.ModelSettings)."""
     import time
+    from pipelines.processing.ankle_capacity import ankle_support_for
     tr, subject_model = load_inputs(processed, trial)
-    support = ankle_support or tr.meta.get("ankle_support", "none")
+    support = ankle_support or ankle_support_for(tr, fibres, settings.muscles)
     t0 = time.perf_counter()
     m = model_for(fibres, cost, len(tr.grid) - 1, support, settings)
     t1 = time.perf_counter()
@@ -103,6 +109,13 @@ def write_result(result: Result, out: Path, stem: str, extra: dict | None = None
     return out / f"{stem}.json"
 
 
+def add_muscles_option(ap: argparse.ArgumentParser) -> None:
+    """--muscles: a named muscle set or a .toml file of one's own (model.muscle_sets)."""
+    ap.add_argument("--muscles", default="study", metavar="SET",
+                    help=f"muscle set: {', '.join(MUSCLE_SETS)} or a .toml file of your own "
+                         "(default: study; model/muscle_sets.py)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pipelines.simulate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -112,20 +125,24 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the random initial guess")
     ap.add_argument("--processed", type=Path, default=Path("data/processed"))
     ap.add_argument("--out", type=Path, default=Path("data/simulations"))
+    add_muscles_option(ap)
     ap.add_argument("--max-iter", type=int, default=None, help="Ipopt's iteration limit")
     ap.add_argument("--solver-route", choices=SOLVER_ROUTES, default=None,
                     help="compiled (CasADi, the default) or reference (cyipopt); "
                          "OCP_SOLVER_ROUTE sets the default")
     args = ap.parse_args(argv)
     try:
+        settings = replace(DEFAULT_SETTINGS, muscles=muscle_set(args.muscles))
         result = simulate(args.processed, args.trial, args.fibres, args.cost, args.seed,
-                          {"max_iter": args.max_iter} if args.max_iter else None, args.solver_route)
-    except FileNotFoundError as exc:
+                          {"max_iter": args.max_iter} if args.max_iter else None, args.solver_route,
+                          settings=settings)
+    except (FileNotFoundError, MuscleSetError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    stem = f"{args.trial}_{args.fibres}_{args.cost}_s{args.seed}"
+    suffix = "" if settings.muscles == STUDY_MUSCLES else f"_{settings.muscles.name}"
+    stem = f"{args.trial}_{args.fibres}_{args.cost}{suffix}_s{args.seed}"
     path = write_result(result, args.out, stem, {"trial": args.trial, "fibres": args.fibres,
-                                                 "cost": args.cost})
+                                                 "cost": args.cost, "muscles": settings.muscles.name})
     shares = ", ".join(f"{k} {v:.3f}" for k, v in result.shares.items())
     print(f"{stem}: {result.status} after {result.iterations} iterations, J = {result.objective:.6g} "
           f"({shares}); build {result.timings['build_s']:.2f} s, solve {result.timings['solve_s']:.2f} s -> {path}")

@@ -18,7 +18,10 @@ SIMULATION_COLUMNS = [
     "metabolic_cost_units", "ankle_angle_rmse_deg", "ankle_angle_r2", "ankle_torque_rmse_nm",
     "ankle_torque_r2", "wall_s", "computed_on", "computed_utc", "message", "traceback",
     "study_condition", "ankle_support", "reserve_share", "s_meta", "s_act", "w_meta", "w_act",
-    "meta_term", "act_term"]
+    "meta_term", "act_term", "muscles", "trial"]
+#: the units of a result written before muscle sets (the study's: model.defaults.STUDY_MUSCLES)
+STUDY_UNITS = [{"unit": "pf1", "slot": "pf1", "F0_n": 1.0}, {"unit": "pf2", "slot": "pf2", "F0_n": 1.0},
+               {"unit": "df", "slot": None, "F0_n": 1.0}]
 CONDITION_ORDER = [c.label for c in CONDITIONS]
 
 
@@ -46,6 +49,7 @@ def simulation_row(r: dict, processed: Path) -> dict:
            "pf1_type": r.get("pf1_type"), "pf2_type": r.get("pf2_type"), "wall_s": r.get("wall_s"),
            "computed_on": r.get("computed_on"), "computed_utc": r.get("computed_utc"),
            "message": r.get("message", ""), "traceback": r.get("traceback", ""),
+           "muscles": r.get("muscles", "study"), "trial": r["trial"],
            **_support(r, meta), **_constants(r)}
     if r["status"] != "optimal":
         return row
@@ -55,9 +59,11 @@ def simulation_row(r: dict, processed: Path) -> dict:
             if isinstance(v, (int, float)) and k not in row}
     s = pd.read_csv(r["series_file"])
     t = s.time_s.to_numpy()
-    for i in ("pf1", "pf2", "df"):
-        row[f"mean_act_{i}"] = _mean_over_cycle(t, s[f"{i}_activation"].to_numpy())
-    pf_rate = (s.pf1_metabolic_rate_w + s.pf2_metabolic_rate_w).to_numpy()
+    units = r.get("muscle_units") or STUDY_UNITS
+    mean = {u["unit"]: _mean_over_cycle(t, s[f"{u['unit']}_activation"].to_numpy()) for u in units}
+    row |= {f"mean_act_{u}": v for u, v in mean.items()}
+    row |= population_activations(units, mean)
+    pf_rate = sum(s[f"{u['unit']}_metabolic_rate_w"].to_numpy() for u in units if u["slot"])
     energy = float(np.trapezoid(pf_rate, t))
     if meta["task"] == "isometric":
         row["metabolic_cost"], row["metabolic_cost_units"] = energy / meta["model_mass_kg"], "J/kg"
@@ -69,6 +75,31 @@ def simulation_row(r: dict, processed: Path) -> dict:
     row["ankle_torque_rmse_nm"], row["ankle_torque_r2"] = _fit(
         s.ankle_muscle_torque_nm.to_numpy(), s.ankle_torque_exp_nm.to_numpy())
     return row
+
+
+def population_series(s: pd.DataFrame, units: list[dict] | None, quantity: str = "activation") -> dict[str, np.ndarray]:
+    """Per fibre slot (pf1, pf2) and "df": a result's series of that population, its units'
+    `quantity` series weighted by their F0 (as `population_activations`); with the study's
+    muscles, the units' own columns. `units`: the result's "muscle_units" (None: the study's)."""
+    groups: dict[str, list[dict]] = {}
+    for u in units or STUDY_UNITS:
+        groups.setdefault(u["slot"] or "df", []).append(u)
+    return {g: (s[f"{us[0]['unit']}_{quantity}"].to_numpy() if len(us) == 1 else
+                sum(u["F0_n"] * s[f"{u['unit']}_{quantity}"].to_numpy() for u in us) / sum(u["F0_n"] for u in us))
+            for g, us in groups.items()}
+
+
+def population_activations(units: list[dict], mean: dict[str, float]) -> dict[str, float]:
+    """mean_act_pf1, mean_act_pf2 (each fibre slot's population over the set's split muscles)
+    and mean_act_df (the muscles not split): the units' mean activations weighted by their F0,
+    i.e. the mean activation of that population's force; with the study's muscles, the units'
+    own (pf1, pf2, df)."""
+    groups: dict[str, list[dict]] = {}
+    for u in units:
+        groups.setdefault(u["slot"] or "df", []).append(u)
+    return {f"mean_act_{g}": (mean[us[0]["unit"]] if len(us) == 1 else
+                              sum(u["F0_n"] * mean[u["unit"]] for u in us) / sum(u["F0_n"] for u in us))
+            for g, us in groups.items()}
 
 
 def _constants(r: dict) -> dict:
@@ -99,7 +130,9 @@ def simulations_table(rows: list[dict], processed: Path) -> pd.DataFrame:
             df[c] = np.nan
     df["condition"] = [f"{c:g}rpm_{t:g}Nm" if task != "isometric" else "isometric"
                        for c, t, task in zip(df.cadence_rpm, df.torque_nm, df.task)]
-    return df[SIMULATION_COLUMNS + ["condition"] + [c for c in df.columns if c.startswith("term_")]]
+    # each unit's mean activation where a muscle set has more units than the study's
+    per_unit = [c for c in df.columns if c.startswith("mean_act_") and c not in SIMULATION_COLUMNS]
+    return df[SIMULATION_COLUMNS + ["condition"] + per_unit + [c for c in df.columns if c.startswith("term_")]]
 
 
 def ratio_table(sims: pd.DataFrame) -> pd.DataFrame:
