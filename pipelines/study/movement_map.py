@@ -126,7 +126,8 @@ def _peak_activation_crank_deg(r, trial_csv: Path) -> float:
     if r["status"] != "optimal":
         return math.nan
     from pipelines.study.statistics import population_series
-    a = population_series(pd.read_csv(r["series_file"]), r.get("muscle_units"))
+    series = pd.read_csv(r["series_file"], usecols=lambda c: c.endswith("_activation"))
+    a = population_series(series, r.get("muscle_units"))
     g = pd.read_csv(trial_csv, usecols=["crank_angle_rad"])
     k = int(np.argmax(a["pf1"] + a["pf2"]))
     return float(np.degrees(g.crank_angle_rad.to_numpy()[k]) % 360.0)

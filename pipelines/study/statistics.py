@@ -77,29 +77,28 @@ def simulation_row(r: dict, processed: Path) -> dict:
     return row
 
 
-def population_series(s: pd.DataFrame, units: list[dict] | None, quantity: str = "activation") -> dict[str, np.ndarray]:
-    """Per fibre slot (pf1, pf2) and "df": a result's series of that population, its units'
-    `quantity` series weighted by their F0 (as `population_activations`); with the study's
-    muscles, the units' own columns. `units`: the result's "muscle_units" (None: the study's)."""
+def populations(units: list[dict] | None, value_of) -> dict:
+    """Per fibre slot (pf1, pf2) and "df" (the muscles not split): the F0-weighted mean of
+    `value_of(unit name)` over that population's units, i.e. the value of its force-weighted
+    whole; with one unit (the study's muscles), that unit's own value. `units`: a result's
+    "muscle_units" (None: the study's)."""
     groups: dict[str, list[dict]] = {}
     for u in units or STUDY_UNITS:
         groups.setdefault(u["slot"] or "df", []).append(u)
-    return {g: (s[f"{us[0]['unit']}_{quantity}"].to_numpy() if len(us) == 1 else
-                sum(u["F0_n"] * s[f"{u['unit']}_{quantity}"].to_numpy() for u in us) / sum(u["F0_n"] for u in us))
+    return {g: (value_of(us[0]["unit"]) if len(us) == 1 else
+                sum(u["F0_n"] * value_of(u["unit"]) for u in us) / sum(u["F0_n"] for u in us))
             for g, us in groups.items()}
+
+
+def population_series(s: pd.DataFrame, units: list[dict] | None, quantity: str = "activation") -> dict[str, np.ndarray]:
+    """A result's `quantity` series of each population (`populations`)."""
+    return populations(units, lambda u: s[f"{u}_{quantity}"].to_numpy())
 
 
 def population_activations(units: list[dict], mean: dict[str, float]) -> dict[str, float]:
-    """mean_act_pf1, mean_act_pf2 (each fibre slot's population over the set's split muscles)
-    and mean_act_df (the muscles not split): the units' mean activations weighted by their F0,
-    i.e. the mean activation of that population's force; with the study's muscles, the units'
-    own (pf1, pf2, df)."""
-    groups: dict[str, list[dict]] = {}
-    for u in units:
-        groups.setdefault(u["slot"] or "df", []).append(u)
-    return {f"mean_act_{g}": (mean[us[0]["unit"]] if len(us) == 1 else
-                              sum(u["F0_n"] * mean[u["unit"]] for u in us) / sum(u["F0_n"] for u in us))
-            for g, us in groups.items()}
+    """mean_act_pf1, mean_act_pf2 and mean_act_df: each population's mean activation
+    (`populations` of the units' mean activations)."""
+    return {f"mean_act_{g}": v for g, v in populations(units, mean.__getitem__).items()}
 
 
 def _constants(r: dict) -> dict:
