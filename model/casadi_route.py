@@ -19,7 +19,7 @@ solver and its report Function are saved to `COMPILED_DIR` under a key, so anoth
 them in milliseconds. The key (`structure_key`) is one of two:
 - for a model exactly as `model.ocp.build_model` built it with a built-in cost (its snapshot,
   model.ocp.snapshot, unchanged by identity): what fixed that structure (m.structure_spec),
-  model/'s source and data files, the Pyomo and CasADi versions and the Ipopt options, known
+  the code that declares and converts it (SOLVER_CODE and all it imports), the Pyomo and CasADi versions and the Ipopt options, known
   before any conversion;
 - for anything else (a model edited after building, a user's own cost, whose closure the spec
   cannot see): the SHA-256 of the converted problem itself (the serialised expression graphs
@@ -32,7 +32,6 @@ CasADi's own defaults that differ from plain Ipopt are not used.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import hashlib
 import json
 import math
@@ -40,7 +39,6 @@ import os
 import sys
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +49,7 @@ import pyomo
 import pyomo.environ as pyo
 from pyomo.core.expr.numvalue import native_numeric_types
 
+from model.provenance import code_digest, file_lock
 from model.solver import COMPILED_DIR, DEFAULT_IPOPT_OPTIONS
 
 _UNARY = {"exp": ca.exp, "log": ca.log, "sin": ca.sin, "cos": ca.cos, "tan": ca.tan,
@@ -235,20 +234,15 @@ def _pieces(m: pyo.ConcreteModel):
     return variables, params, constraints, objectives[0]
 
 
+#: the modules whose code makes a compiled solver: the problem's declaration and this conversion
+#: (what they import, with the data they read, is found: model.provenance.code_digest)
+SOLVER_CODE = ("model.ocp", "model.casadi_route")
+
+
 def model_source_hash() -> str:
-    """SHA-256 of model/'s Python source and data files (a cached solver is only reused by the
-    code that made it)."""
-    return _source_hash(Path(__file__).resolve().parent)
-
-
-@lru_cache(maxsize=None)
-def _source_hash(folder: Path) -> str:
-    h = hashlib.sha256()
-    for p in sorted(folder.rglob("*")):
-        if p.is_file() and p.suffix in (".py", ".json") and "__pycache__" not in p.parts:
-            h.update(p.relative_to(folder).as_posix().encode())
-            h.update(p.read_bytes())
-    return h.hexdigest()
+    """SHA-256 of the code that declares and converts the problem (SOLVER_CODE and all it
+    imports): a saved solver is only reused by the code that made it."""
+    return code_digest(SOLVER_CODE)
 
 
 def built_unedited(m: pyo.ConcreteModel) -> bool:
@@ -262,7 +256,7 @@ def built_unedited(m: pyo.ConcreteModel) -> bool:
 
 def structure_key(m: pyo.ConcreteModel, opts: dict) -> str | None:
     """Key of the saved solver of a model exactly as build_model made it with a built-in cost:
-    its structure (`m.structure_spec`: fibres, cost, nodes, constants, curves), model/'s source,
+    its structure (`m.structure_spec`: fibres, cost, nodes, constants, curves), the code that makes it (model_source_hash),
     the Pyomo and CasADi versions and the Ipopt options. None for any other model: its key is
     then the converted problem's (`problem_key`)."""
     if not built_unedited(m):
@@ -334,15 +328,13 @@ def _path(cache_dir: Path | None, key: str | None) -> Path | None:
 
 @contextlib.contextmanager
 def _compiling(path: Path | None):
-    """Hold `path`'s lock file (flock) while its solver is loaded or made: two processes that
-    need one structure at once (batch workers, two runs sharing data/compiled) make it once, and
-    the second loads what the first saved instead of spending the same seconds again."""
+    """Hold `path`'s lock file while its solver is loaded or made: two processes that need one
+    structure at once (batch workers, two runs sharing data/compiled) make it once, and the
+    second loads what the first saved instead of spending the same seconds again."""
     if path is None:
         yield
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path.with_suffix(".lock"), "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
+    with file_lock(path.with_suffix(".lock")):
         yield
 
 

@@ -18,8 +18,12 @@ scaled, unweighted terms are equal there,
     s_meta M_ref = s_act A_ref   =>   s_meta = s_act A_ref / M_ref     (units kg m W^-1),
 
 then keep s_meta and s_act fixed for every simulation; w_meta and w_act = 1 - w_meta then say how
-much each term weighs at the reference (RULE_W_META: chosen by the study's other constraint, a
-metabolic share of J_phy above 70 % in every simulation). The reference is the min-activation optimum because its
+much each term weighs at the reference (model.defaults.CostConstants: w_meta chosen by the study's
+other constraint, a metabolic share of J_phy above 70 % in every simulation). s_act and the
+weights are the settings' own; the rule gives s_meta. Its values for the named muscle sets are
+declared with the sets (model.defaults: the study's constants live there, so a problem built with
+the defaults is the study's); the reproduction applies the rule again at every run and reports
+its value beside the declared one, and applies it in earnest to a set that declares none. The reference is the min-activation optimum because its
 terms do not depend on s_meta (that cost does not contain it), so the rule needs one solve and
 no iteration; a fixed point of the metabolic optimum would make s_meta depend on itself
 (docs/modelling-choices.md, "The scaling rule").
@@ -31,18 +35,7 @@ from dataclasses import replace
 
 from model.defaults import CostConstants, ModelSettings
 
-#: s_act of the rule: the activation term is left as eq. 2.3 has it (dimensionless, of order
-#: 0.01-1), and the metabolic term is scaled to it.
-RULE_S_ACT = 1.0
-#: w_meta of the rule (w_act = 1 - w_meta): the lowest value of the robustness grid
-#: (pipelines.study.robustness.W_META_VALUES) at which every pedalling simulation of the study keeps the
-#: metabolic share of J_phy above the study's 0.7 with s_meta from the rule (at 0.9, 60 rpm /
-#: 44 N m had 0.67); chosen by that constraint alone. No w_meta up to 0.99 brings the isometric
-#: task there (docs/modelling-choices.md, "The scaling rule").
-RULE_W_META = 0.95
-
-
-def equal_terms_scaling(meta_term: float, act_term: float, s_act: float = RULE_S_ACT) -> tuple[float, float]:
+def equal_terms_scaling(meta_term: float, act_term: float, s_act: float = 1.0) -> tuple[float, float]:
     """(s_meta, s_act) with s_meta meta_term = s_act act_term: the unweighted terms of eq. 2.4,
     scaled, equal at the simulation where `meta_term` (M, W/(kg m)) and `act_term` (A,
     dimensionless) were measured. Both must be positive and finite (a reference without
@@ -53,26 +46,24 @@ def equal_terms_scaling(meta_term: float, act_term: float, s_act: float = RULE_S
     return s_act * act_term / meta_term, s_act
 
 
-def scaled_constants(constants: CostConstants, meta_term: float, act_term: float,
-                     s_act: float = RULE_S_ACT) -> CostConstants:
-    """`constants` with s_meta and s_act from `equal_terms_scaling` (the weights, s_phy and
-    s_track unchanged)."""
-    s_meta, s_act = equal_terms_scaling(meta_term, act_term, s_act)
+def scaled_constants(constants: CostConstants, meta_term: float, act_term: float) -> CostConstants:
+    """`constants` with s_meta from `equal_terms_scaling` at their own s_act (the weights, s_phy
+    and s_track unchanged)."""
+    s_meta, s_act = equal_terms_scaling(meta_term, act_term, constants.s_act)
     return replace(constants, s_meta=s_meta, s_act=s_act)
 
 
 def scaled_settings(settings: ModelSettings, reference_terms: dict[str, float],
-                    s_act: float = RULE_S_ACT, w_meta: float | None = RULE_W_META) -> ModelSettings:
-    """`settings` with the rule applied from a reference simulation's terms (a Result's
-    `terms`: "meta_term" and "act_term", model.ocp.add_cost_integrals): s_meta and s_act, and the
-    weights w_meta, w_act = 1 - w_meta (None keeps the settings' own weights). The reference
-    must have been solved with the same curves and peak efficiencies, which fix its metabolic
-    term."""
+                    w_meta: float | None = None) -> ModelSettings:
+    """`settings` with s_meta from the rule applied to a reference simulation's terms (a Result's
+    `terms`: "meta_term" and "act_term", model.ocp.add_cost_integrals), and the weights w_meta,
+    w_act = 1 - w_meta if `w_meta` is given (None keeps the settings' own). The reference must
+    have been solved with the same muscles, curves and peak efficiencies, which fix its terms."""
     try:
         meta, act = reference_terms["meta_term"], reference_terms["act_term"]
     except KeyError as exc:
         raise ValueError(f"the reference simulation's terms lack {exc}; rerun it with this version") from None
-    c = scaled_constants(settings.cost_constants, meta, act, s_act)
+    c = scaled_constants(settings.cost_constants, meta, act)
     if w_meta is not None:
         c = replace(c, w_meta=float(w_meta), w_act=round(1.0 - float(w_meta), 12))
     return replace(settings, cost_constants=c)
@@ -83,13 +74,14 @@ EQ24_ONLY_FIELDS = ("s_meta", "s_act", "w_meta", "w_act")
 
 
 def settings_for_cost(settings: ModelSettings, cost: str) -> ModelSettings:
-    """The settings a simulation under `cost` depends on: for "act" (eq. 2.3) the eq. 2.4
-    constants are put back to CostConstants' defaults, since neither its optimum nor anything
-    reported from it reads them; the curves and peak efficiencies stay (they set the metabolic
-    cost reported for its solution). So a min-activation job has one cache key whatever the
-    scaling rule gives, and can run before the rule's constants are known."""
+    """The settings a simulation under `cost` depends on, with s_meta given where it can be
+    (ModelSettings.resolved): for "act" (eq. 2.3) the eq. 2.4 constants are put back to
+    CostConstants' defaults and the muscle set's s_meta left out, since neither its optimum nor
+    anything reported from it reads them; the curves and peak efficiencies stay (they set the
+    metabolic cost reported for its solution). So a min-activation job has one cache key whatever
+    eq. 2.4's constants are, and can run before the scaling rule's s_meta is known."""
     if cost != "act":
-        return settings
+        return settings.resolved()
     defaults = CostConstants()
-    return replace(settings, cost_constants=replace(
+    return replace(settings, muscles=replace(settings.muscles, s_meta=None), cost_constants=replace(
         settings.cost_constants, **{f: getattr(defaults, f) for f in EQ24_ONLY_FIELDS}))

@@ -7,7 +7,7 @@ in the library reads a constant from anywhere else.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from model.fibres import FibreType
@@ -104,22 +104,30 @@ PEAK_EFFICIENCY_SOURCES: dict[str, tuple[float, float]] = {
 # --- Costs (study 2.6, eqs. 2.2-2.4) ------------------------------------------------------------
 @dataclass(frozen=True)
 class CostConstants:
-    """One set of scaling and weighting constants for every simulation (study 2.6).
+    """One set of scaling and weighting constants for every simulation (study 2.6: "kept
+    constant for all simulations"); these defaults are the study's, so a problem built with
+    them is the study's problem.
 
-    s_phy, s_track: scale the physiological and tracking terms (eq. 2.2); s_meta, s_act: bring
-    the metabolic and activation terms to the same order (eq. 2.4); w_meta + w_act = 1 weight
-    them. Values and how they were chosen: docs/modelling-choices.md.
+    s_phy, s_track : scale the physiological and tracking terms (eq. 2.2); dimensionless.
+    s_meta : kg m / W (pedalling; kg / W isometric): brings the metabolic term of eq. 2.4 to the
+        order of the activation term. None (the default): the muscle set's own
+        (`MuscleSet.s_meta`, declared with each set below), since the rule that sets it
+        (model/cost_scaling.py) depends on the set's muscles; a number here overrides it.
+    s_act : dimensionless; 1, so that the activation term stays as eq. 2.3 has it (of order
+        0.01-1) and the metabolic term is scaled to it (the scaling rule).
+    w_meta, w_act = 1 - w_meta : the weights of eq. 2.4. 0.95: the lowest value of the robustness
+        grid (pipelines.study.robustness.W_META_VALUES) at which every pedalling simulation of the
+        study keeps the metabolic share of J_phy above the study's 0.7 (at 0.9, 60 rpm / 44 N m
+        had 0.67), chosen by that constraint alone; no w_meta up to 0.99 brings the isometric task
+        there (docs/modelling-choices.md, "The scaling rule").
     """
 
     s_phy: float = 1.0
     s_track: float = 100.0
-    #: s_meta, s_act, w_meta and w_act here are the constants before the study's scaling rule
-    #: (model/cost_scaling.py), for a problem built on its own; the study replaces them by the
-    #: rule's (s_meta from its reference simulation, w_meta = RULE_W_META)
-    s_meta: float = 1.0
+    s_meta: float | None = None
     s_act: float = 1.0
-    w_meta: float = 0.9
-    w_act: float = 0.1
+    w_meta: float = 0.95
+    w_act: float = 0.05
 
 
 DEFAULT_COST_CONSTANTS = CostConstants()
@@ -144,10 +152,14 @@ DORSIFLEXOR_FIBRE = MIXED
 #: The study's muscles (section 2.2; its Discussion notes the missing synergists): gasmed_r split
 #: into two units with equal F0 shares, one per fibre type of the combination (pf1, pf2), and
 #: tibant_r (df) of DORSIFLEXOR_FIBRE.
+#: s_meta (kg m / W): the scaling rule (model/cost_scaling.py) applied to REFERENCE_SIMULATION with
+#: these muscles and the defaults above, s_meta = s_act A / M = 0.002444555 / 0.08400214 (the
+#: virtual cohort at seed 0); the report applies the rule again at every run and says when this
+#: value is no longer the rule's (after an edit of the model or the data).
 STUDY_MUSCLES = MuscleSet("study", (
     Muscle("gasmed_r", label=""),
     Muscle("tibant_r", label="df", shares=(), fibre=DORSIFLEXOR_FIBRE.name)),
-    description="the study's: gasmed_r as two fibre-type units, tibant_r")
+    description="the study's: gasmed_r as two fibre-type units, tibant_r", s_meta=0.0291011)
 #: The whole triceps surae: both gastrocnemii (biarticular: they act at the knee too) and the
 #: soleus, each split by the study's rule, and tibant_r. The real cyclist's own scaled model
 #: names the lateral gastrocnemius gaslat140_r (reference_data/wilkinson-seated-sprint).
@@ -156,7 +168,9 @@ TRICEPS_SURAE = MuscleSet("triceps-surae", (
     Muscle("gaslat_r", label="gaslat_", aliases=("gaslat140_r",)),
     Muscle("soleus_r", label="soleus_"),
     Muscle("tibant_r", label="df", shares=(), fibre=DORSIFLEXOR_FIBRE.name)),
-    description="gasmed_r, gaslat_r and soleus_r, each as two fibre-type units, tibant_r")
+    description="gasmed_r, gaslat_r and soleus_r, each as two fibre-type units, tibant_r",
+    # the scaling rule with these muscles, as for STUDY_MUSCLES: 0.09875341 / 0.4065177
+    s_meta=0.242925)
 MUSCLE_SETS: dict[str, MuscleSet] = {s.name: s for s in (STUDY_MUSCLES, TRICEPS_SURAE)}
 
 
@@ -186,6 +200,14 @@ class ModelSettings:
     peak_efficiency_slow: float = PEAK_EFFICIENCY_SLOW
     peak_efficiency_fast: float = PEAK_EFFICIENCY_FAST
     muscles: MuscleSet = STUDY_MUSCLES
+
+    def resolved(self) -> "ModelSettings":
+        """These settings with s_meta given: the cost constants' own, else the muscle set's
+        (`MuscleSet.s_meta`); unchanged where neither gives one (the scaling rule must)."""
+        c = self.cost_constants
+        if c.s_meta is not None or self.muscles.s_meta is None:
+            return self
+        return replace(self, cost_constants=replace(c, s_meta=self.muscles.s_meta))
 
 
 DEFAULT_SETTINGS = ModelSettings()

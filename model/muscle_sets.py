@@ -25,6 +25,11 @@ A set of one's own: a TOML file (`load_muscle_set`), e.g.
     name = "tibant_r"
     label = "df"
     fibre = "mixed"              # not split: one unit of this fibre type
+
+A set's `s_meta` (kg m W^-1, eq. 2.4) scales its metabolic term to its activation term: the
+scaling rule (model/cost_scaling.py) gives it from the set's reference simulation, and the report
+shows the rule's value beside the declared one. A TOML set may give it (`s_meta = 0.03` at the
+top); without it the reproduction applies the rule to the set before its metabolic simulations.
 """
 from __future__ import annotations
 
@@ -83,6 +88,10 @@ class MuscleSet:
     name: str
     muscles: tuple[Muscle, ...]
     description: str = field(default="", compare=False)
+    #: eq. 2.4's s_meta for this set (kg m / W; None: not declared, the scaling rule gives it).
+    #: Not compared: a simulation that does not read it (min-activation) keys without it
+    #: (model.cost_scaling.settings_for_cost)
+    s_meta: float | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         check_set(self)
@@ -174,8 +183,13 @@ def load_muscle_set(path: Path) -> MuscleSet:
         muscles.append(Muscle(name=e["name"], label=e.get("label", e["name"].removesuffix("_r") + "_"),
                               shares=shares, fibre=e.get("fibre"), aliases=tuple(e.get("aliases", ()))))
     try:
+        s_meta = data.get("s_meta")
+        if s_meta is not None and not (isinstance(s_meta, (int, float)) and s_meta > 0):
+            raise MuscleSetError(f"s_meta = {s_meta!r}: give a positive number (kg m / W), or leave it "
+                                 "out for the scaling rule's")
         s = MuscleSet(name=str(data.get("name", Path(path).stem)), muscles=tuple(muscles),
-                      description=str(data.get("description", "")))
+                      description=str(data.get("description", "")),
+                      s_meta=None if s_meta is None else float(s_meta))
     except MuscleSetError as exc:
         raise MuscleSetError(f"{path}: {exc}") from exc
     try:

@@ -332,11 +332,32 @@ def cost_meta(m: pyo.ConcreteModel) -> pyo.Expression:
 COSTS: dict[str, Callable[[pyo.ConcreteModel], pyo.Expression]] = {"act": cost_act, "meta": cost_meta}
 
 
+#: s_meta's Param in a min-activation problem whose settings leave it open: eq. 2.3 does not read
+#: it; 1 leaves the reported meta_term_scaled equal to the unscaled term
+PLACEHOLDER_S_META = 1.0
+
+
+def constants_for(settings: ModelSettings, cost: str | Callable) -> CostConstants:
+    """The cost constants a problem under `cost` gets from `settings` (s_meta given:
+    ModelSettings.resolved). With no s_meta anywhere (a min-activation job's settings:
+    model.cost_scaling.settings_for_cost), eq. 2.3 (cost "act") reads none of eq. 2.4's constants,
+    so its Param holds 1 (PLACEHOLDER_S_META); any other cost is an error that says what to give."""
+    c = settings.resolved().cost_constants
+    if c.s_meta is not None:
+        return c
+    if cost == "act" or cost is COSTS["act"]:
+        return replace(c, s_meta=PLACEHOLDER_S_META)
+    raise MuscleSetError(f"muscle set {settings.muscles.name!r} declares no s_meta and the cost constants "
+                         "give none: write `s_meta = ...` (kg m / W) into the set, or pass "
+                         "CostConstants(s_meta=...); the reproduction derives it by the scaling rule "
+                         "(model/cost_scaling.py) and reports the value")
+
+
 def add_cost_constants(m: pyo.ConcreteModel, c: CostConstants) -> None:
     """The constants of eqs. 2.2 and 2.4 as mutable Params m.s_phy, m.s_track, m.s_meta, m.s_act,
     m.w_meta, m.w_act (dimensionless, except s_meta: kg m / W for pedalling, as
-    docs/modelling-choices.md): the scaling rule sets s_meta after a reference simulation, and a
-    sweep varies w_meta, without a new model structure (one compiled solver serves every value).
+    docs/modelling-choices.md): a muscle set brings its own s_meta, and a sweep varies w_meta,
+    without a new model structure (one compiled solver serves every value).
     `set_cost_constants` changes them."""
     for f in fields(CostConstants):
         m.add_component(f.name, pyo.Param(initialize=float(getattr(c, f.name)), mutable=True,
@@ -416,8 +437,8 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     if ankle_support not in ANKLE_SUPPORTS:
         raise ValueError(f"ankle_support {ankle_support!r} is not one of {', '.join(ANKLE_SUPPORTS)}")
     settings = replace(settings, **({"cost_constants": cost_constants} if cost_constants else {}),
-                       **({"curves": curves} if curves else {}))
-    cost_constants, curves = settings.cost_constants, settings.curves
+                       **({"curves": curves} if curves else {})).resolved()
+    cost_constants, curves = constants_for(settings, cost), settings.curves
     t0 = time.perf_counter()
     fibre_list = FIBRE_COMBINATIONS[fibres] if isinstance(fibres, str) else tuple(fibres)
     cost_fn = COSTS[cost] if isinstance(cost, str) else cost

@@ -208,8 +208,10 @@ def _study(args: argparse.Namespace) -> None:
     sims, rows, batch, scaling = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only,
                                                  settings=args.settings, scheduler=args.scheduler)
     by_id = {r["sim_id"]: r for r in rows}
-    print(f"  {len(sims)} simulations: {batch['solved']} solved, "
-          f"{batch['cached']} from the cache, {(sims.status != 'optimal').sum()} failed{executor_note(batch)}")
+    extra = batch["solved"] + batch["cached"] - len(sims)  # the scaling rule's references of other sets
+    print(f"  {len(sims)} simulations" + (f" and {extra} scaling-rule reference{'s' * (extra > 1)}" if extra > 0 else "")
+          + f": {batch['solved']} solved, {batch['cached']} from the cache, "
+          f"{(sims.status != 'optimal').sum()} failed{executor_note(batch)}")
     for r in sims[sims.status == "error"].itertuples():  # tracebacks: paper/REPORT.md
         print(f"  error in {r.sim_id}: {r.message}")
     if (sims.status != "optimal").any():

@@ -19,12 +19,13 @@ def test_the_rule_on_known_terms_gives_the_expected_s_meta():
     assert c == replace(DEFAULT_COST_CONSTANTS, s_meta=pytest.approx(0.025), s_act=1.0)
     assert (c.w_meta, c.w_act, c.s_phy, c.s_track) == (DEFAULT_COST_CONSTANTS.w_meta, DEFAULT_COST_CONSTANTS.w_act,
                                                        DEFAULT_COST_CONSTANTS.s_phy, DEFAULT_COST_CONSTANTS.s_track)
-    from model.cost_scaling import RULE_W_META
+    # the rule gives s_meta; s_act and the weights stay the settings' own unless a w_meta is given
     s = scaled_settings(DEFAULT_SETTINGS, {"meta_term": 0.08, "act_term": 0.002})
     assert s.cost_constants.s_meta == pytest.approx(0.025) and s.curves == DEFAULT_SETTINGS.curves
-    assert (s.cost_constants.w_meta, s.cost_constants.w_act) == pytest.approx((RULE_W_META, 1 - RULE_W_META))
-    kept = scaled_settings(DEFAULT_SETTINGS, {"meta_term": 0.08, "act_term": 0.002}, w_meta=None)
-    assert kept.cost_constants.w_meta == DEFAULT_SETTINGS.cost_constants.w_meta
+    assert (s.cost_constants.w_meta, s.cost_constants.w_act) == (DEFAULT_COST_CONSTANTS.w_meta,
+                                                                 DEFAULT_COST_CONSTANTS.w_act)
+    w = scaled_settings(DEFAULT_SETTINGS, {"meta_term": 0.08, "act_term": 0.002}, w_meta=0.8)
+    assert (w.cost_constants.w_meta, w.cost_constants.w_act) == pytest.approx((0.8, 0.2))
 
 
 @pytest.mark.parametrize("meta, act", [(0.0, 0.1), (0.1, 0.0), (math.nan, 0.1), (0.1, math.inf), (-1.0, 0.1)])
@@ -49,13 +50,14 @@ def test_two_settings_give_two_model_structures():
     specs = {base.structure_spec}
     for s in variants:
         m = build_model("slow-fast", "meta", nodes=10, settings=s)
-        assert m.settings == s
+        assert m.settings == s.resolved()
         specs.add(m.structure_spec)
     assert len(specs) == 1 + len(variants)
     for s in constants:
         m = build_model("slow-fast", "meta", nodes=10, settings=s)
-        assert m.structure_spec == base.structure_spec and m.settings == s
-        assert m.s_meta.value == s.cost_constants.s_meta and m.w_meta.value == s.cost_constants.w_meta
+        assert m.structure_spec == base.structure_spec and m.settings == s.resolved()
+        c = s.resolved().cost_constants
+        assert m.s_meta.value == c.s_meta and m.w_meta.value == c.w_meta
 
     def my_cost(m):  # a user's cost reading the constants as numbers
         return m.cost_constants.w_meta * m.int_E / m.T
@@ -74,9 +76,10 @@ def test_a_simulation_with_the_derived_constants_has_equal_scaled_terms_at_the_r
     processed = virtual_lab[0] / "processed"
     trial, _ = reference_trial(processed)
     assert trial == "C01_60rpm_13Nm"
-    ref = simulate(processed, trial, "slow-fast", "act", 0)
+    before = replace(DEFAULT_SETTINGS, cost_constants=replace(DEFAULT_COST_CONSTANTS, s_meta=1.0))
+    ref = simulate(processed, trial, "slow-fast", "act", 0, settings=before)
     assert ref.ok
-    derived = scaled_settings(DEFAULT_SETTINGS, ref.terms)
+    derived = scaled_settings(before, ref.terms)
     again = simulate(processed, trial, "slow-fast", "act", 0, settings=derived)
     assert again.ok
     # the min-activation optimum does not depend on s_meta, and there the scaled terms are equal
@@ -109,3 +112,53 @@ def test_a_min_activation_job_does_not_carry_the_eq24_constants(virtual_lab):
     ref = reference_job("C01_60rpm_13Nm", other)
     assert cache_key(ref, processed, version) == a["C01_60rpm_13Nm_slow-fast_act"]
     assert settings_for_cost(other, "meta") is other
+
+
+def test_the_defaults_are_the_studys_constants_and_each_named_set_declares_the_rules_s_meta(virtual_lab):
+    """A problem built with the defaults is the study's: every muscle set the study runs declares
+    the s_meta that the scaling rule gives at its reference simulation (to the 6 digits it is
+    written with). Fails after an edit that changes a set's reference terms (a curve, an
+    efficiency, the muscles, the lab): declare the rule's new value (the report names it)."""
+    from model.defaults import MUSCLE_SETS, REFERENCE_SIMULATION
+    from pipelines.study.simulate import simulate
+    processed = virtual_lab[0] / "processed"
+    cyclist, condition, fibres = REFERENCE_SIMULATION
+    for muscles in MUSCLE_SETS.values():
+        settings = replace(DEFAULT_SETTINGS, muscles=muscles)
+        ref = simulate(processed, f"{cyclist}_{condition}", fibres, "act", 0, settings=settings)
+        assert ref.ok, ref.message
+        rule, _ = equal_terms_scaling(ref.terms["meta_term"], ref.terms["act_term"], DEFAULT_COST_CONSTANTS.s_act)
+        assert muscles.s_meta == pytest.approx(rule, rel=1e-5), muscles.name
+        assert settings.resolved().cost_constants.s_meta == muscles.s_meta
+
+
+def test_build_problem_with_the_defaults_is_the_studys_own_simulation(virtual_lab, tmp_path):
+    """The README's `build_problem(...)` with the defaults solves to the objective of the study's
+    own simulation of that trial (pipelines.study.run, which the reproduction runs)."""
+    from model.ocp import build_problem
+    from model.results import solve
+    from pipelines.study.run import run_simulations
+    from pipelines.study.simulate import load_inputs
+    processed = virtual_lab[0] / "processed"
+    sims, *_ = run_simulations(processed, tmp_path / "out", tmp_path / "cache", workers=1,
+                               only=["C01", "60rpm_13Nm", "slow-fast", "meta", "pedalling"], sensitivity=False,
+                               progress=False)
+    row = sims[sims.sim_id == "C01_60rpm_13Nm_slow-fast_meta"].iloc[0]
+    assert row.status == "optimal" and row.s_meta == DEFAULT_SETTINGS.muscles.s_meta
+    r = solve(build_problem(*load_inputs(processed, "C01_60rpm_13Nm"), fibres="slow-fast", cost="meta"))
+    assert r.ok
+    assert r.objective == pytest.approx(row.objective, rel=1e-6)
+    assert r.terms["meta_term_scaled"] == pytest.approx(row.s_meta * row.meta_term, rel=1e-6)
+
+
+def test_a_set_that_declares_no_s_meta_is_refused_by_the_metabolic_cost_with_what_to_do():
+    from model.defaults import STUDY_MUSCLES
+    from model.muscle_sets import MuscleSetError
+    from model.ocp import build_model
+    bare = replace(DEFAULT_SETTINGS, muscles=replace(STUDY_MUSCLES, name="mine", s_meta=None))
+    with pytest.raises(MuscleSetError, match="declares no s_meta.*s_meta = "):
+        build_model("slow-fast", "meta", nodes=10, settings=bare)
+    from model.ocp import PLACEHOLDER_S_META
+    assert build_model("slow-fast", "act", nodes=10, settings=bare).s_meta.value == PLACEHOLDER_S_META
+    given = replace(bare, cost_constants=replace(DEFAULT_COST_CONSTANTS, s_meta=0.05))
+    assert build_model("slow-fast", "meta", nodes=10, settings=given).s_meta.value == 0.05

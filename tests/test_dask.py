@@ -34,15 +34,11 @@ def lab(virtual_lab):
 
 
 @pytest.fixture(scope="module")
-def study_settings(lab, tmp_path_factory):
-    """The study's constants (the scaling rule applied, as `pipelines.study.run` does), so that the
-    study run through --scheduler can be compared with the batches below."""
-    from pipelines.runtime.executor import make_executor
-    from pipelines.study.run import scaled_study_settings
-    with make_executor(1) as ex:
-        settings, _ = scaled_study_settings(lab / "processed", tmp_path_factory.mktemp("cache_rule"),
-                                            progress=False, executor=ex)
-    return settings
+def study_settings():
+    """The study's constants (the defaults), so that the study run through --scheduler can be
+    compared with the batches below."""
+    from model.defaults import DEFAULT_SETTINGS
+    return DEFAULT_SETTINGS
 
 
 @pytest.fixture(scope="module")

@@ -99,7 +99,8 @@ def test_a_reduced_sweep_through_the_executor(virtual_lab, run_quick, tmp_path):
     table = pd.read_csv(csv)
     assert list(table.columns) == CSV_COLUMNS
     assert (table.status == "optimal").all() and np.isfinite(table.ratio).all()
-    from model.cost_scaling import RULE_W_META
+    from model.defaults import DEFAULT_COST_CONSTANTS
+    RULE_W_META = DEFAULT_COST_CONSTANTS.w_meta
     assert sorted(table.value.unique()) == [RULE_W_META, 0.99] and set(table.cost) == {"act", "meta"}
     assert set(table.cyclist) == {"C01"} and set(table.condition) == {"60rpm_13Nm"}
     # w_meta cannot change the min-activation optimum: the default's act result at both values

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.runtime.stage_cache import PROJECT_ROOT, Stage, code_files
+from model.provenance import PROJECT_ROOT, code_files
+from pipelines.runtime.stage_cache import Stage
 
 
 @pytest.fixture

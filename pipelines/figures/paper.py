@@ -145,11 +145,15 @@ def _isometric_trial(processed: Path) -> str:
     raise FileNotFoundError(f"{processed}: no processed isometric trial; run python -m pipelines.processing")
 
 
-def fig4_data(processed: Path, seed: int = 0, rows: dict | None = None) -> pd.DataFrame:
-    """Isometric-task activations of the two plantarflexor fibres, both combinations and costs:
-    from the batch's results when given (`rows`, by sim_id), otherwise solved here."""
+class MissingResult(LookupError):
+    """A figure needs a simulation the batch has not solved; names it and the command that does."""
+
+
+def fig4_data(processed: Path, rows: dict | None) -> pd.DataFrame:
+    """Isometric-task activations of the two plantarflexor fibres, both combinations and costs,
+    read from the batch's results (`rows`, by sim_id: pipelines.study.run). A figure never
+    solves: a missing result is a MissingResult that names the simulation and the command."""
     from model.defaults import FIBRE_COMBINATIONS
-    from pipelines.study.simulate import simulate
     from pipelines.study.statistics import population_series
     trial = _isometric_trial(processed)
     out = []
@@ -158,13 +162,12 @@ def fig4_data(processed: Path, seed: int = 0, rows: dict | None = None) -> pd.Da
             # the batch's run of this trial, combination and cost, whatever its muscle set
             found = [r for r in (rows or {}).values() if (r.get("trial"), r.get("fibres"), r.get("cost")) ==
                      (trial, combo, cost) and r.get("status") == "optimal" and "scaling-reference" not in r["sim_id"]]
-            if found:
-                series, units = pd.read_csv(found[0]["series_file"]), found[0].get("muscle_units")
-            else:
-                r = simulate(processed, trial, combo, cost, seed)
-                if not r.ok:
-                    raise RuntimeError(f"{trial} {combo} {cost}: {r.message}")
-                series, units = r.series, None
+            if not found:
+                raise MissingResult(
+                    f"Figure 4 needs the simulation {trial}_{combo}_{cost}, which the batch's results do not "
+                    f"hold solved; make it with `python -m pipelines.reproduce` (or `python -m pipelines.study "
+                    f"--only isometric`)")
+            series, units = pd.read_csv(found[0]["series_file"]), found[0].get("muscle_units")
             act, exc = population_series(series, units), population_series(series, units, "excitation")
             for k, f in enumerate(types):
                 out.append(pd.DataFrame({"cost": cost, "fibres": combo, "unit": f"pf{k + 1}",
@@ -174,7 +177,7 @@ def fig4_data(processed: Path, seed: int = 0, rows: dict | None = None) -> pd.Da
 
 
 def fig4(out_dir: Path = DEFAULT_OUT, processed: Path | None = None, rows: dict | None = None) -> list[Path]:
-    data = fig4_data(processed or DEFAULT_PROCESSED, rows=rows)
+    data = fig4_data(processed or DEFAULT_PROCESSED, rows)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     titles = {"meta": "(a) min-metabolic-activation", "act": "(b) min-activation"}
     for ax, cost in zip(axes, ("meta", "act")):
@@ -193,7 +196,8 @@ def fig4(out_dir: Path = DEFAULT_OUT, processed: Path | None = None, rows: dict 
     return save_figure(fig, data, out_dir, "fig4")
 
 
-FIGURES: dict[str, Callable[..., list[Path]]] = {"fig1": fig1, "fig3": fig3, "fig4": fig4}
+#: the figures drawn without simulation results (fig4 reads the batch's: pipelines.figures.results)
+FIGURES: dict[str, Callable[..., list[Path]]] = {"fig1": fig1, "fig3": fig3}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

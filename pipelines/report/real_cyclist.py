@@ -104,8 +104,8 @@ def muscle_set_lines(sims: pd.DataFrame, muscles: str, processed: Path, out: Pat
     L = [f"### The {muscles} muscle set", "",
          f"The same trials with the muscle set `{muscles}`" + (f" ({s.description})" if s else "") +
          ", each split muscle's units taking the fibre combination's types and its own F0, l0, "
-         "tendon slack length and pennation from the reference model; the scaling rule's s_meta "
-         "comes from the set's own reference simulation.", ""]
+         "tendon slack length and pennation from the reference model, and the set's own s_meta (the "
+         "scaling rule's from its reference simulation, declared in model.defaults).", ""]
     for name in sorted(set(runs.trial)):
         tr = load_trial(processed / name.split("_")[0] / f"{name}.csv")
         g = runs[runs.trial == name]

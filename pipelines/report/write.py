@@ -58,20 +58,47 @@ def computation_lines(sims: pd.DataFrame) -> list[str]:
     return L
 
 
+#: how far (relative) a declared s_meta may lie from the rule's before the report says it is no
+#: longer the rule's: the declared values are written to 6 significant digits
+RULE_AGREEMENT = 1e-4
+
+
+def rule_lines(info: dict) -> list[str]:
+    """One muscle set's scaling rule as this run found it: the reference's terms, the rule's
+    s_meta, and the one the simulations used (declared, or the rule's where none is)."""
+    rule, used, declared = info["s_meta"], info.get("used_s_meta"), info.get("declared_s_meta")
+    L = [f"- `{info.get('muscles', 'study')}`: reference {info['note']}, {info['fibres']}, min-activation, "
+         f"seed {info['seed']}: M = {_fmt(info['meta_term'], 7)} W/(kg m), A = {_fmt(info['act_term'], 7)}; "
+         f"the rule gives s_meta = {_fmt(rule, 6)} kg m/W."]
+    if declared is None:
+        L.append(f"  The set declares no s_meta: its simulations used the rule's, {_fmt(used, 6)}.")
+    elif abs(declared / rule - 1.0) <= RULE_AGREEMENT:
+        L.append(f"  Its simulations used the declared s_meta = {_fmt(declared, 6)} (model.defaults), "
+                 "the rule's value.")
+    else:
+        L.append(f"  Its simulations used the declared s_meta = {_fmt(declared, 6)} (model.defaults), "
+                 f"which is no longer the rule's ({100 * (declared / rule - 1):+.2g} %): the model or the "
+                 f"reference trial changed since it was written. To follow the rule, declare s_meta = "
+                 f"{_fmt(rule, 6)} for the set.")
+    return L
+
+
 def scaling_rule_lines(scaling: dict | None, sims: pd.DataFrame) -> list[str]:
-    """The scaling rule of eq. 2.4 as this run applied it (model/cost_scaling.py) and the
-    metabolic shares of J_phy it gave."""
+    """The study's constants of eq. 2.4, the scaling rule (model/cost_scaling.py) applied again
+    to this run's reference simulations, and the metabolic shares of J_phy they gave."""
     if not scaling:
         return []
     L = ["", "## The scaling rule (eq. 2.4)", "",
          "s_act = 1 and s_meta chosen so that the two unweighted terms of eq. 2.4 are equal, s_meta M = s_act A "
          "(M = (1/T) int E_dot dt / (m dx), A = (1/T) int sum a^2 dt), at one reference simulation solved under "
          "the min-activation cost, whose terms do not depend on s_meta; then fixed for every simulation "
-         "(docs/modelling-choices.md, \"The scaling rule\").", "",
-         f"- Reference: {scaling['note']}, {scaling['fibres']}, min-activation, seed {scaling['seed']}: "
-         f"M = {_fmt(scaling['meta_term'], 4)} W/(kg m), A = {_fmt(scaling['act_term'], 4)}.",
-         f"- Constants: s_meta = {_fmt(scaling['s_meta'], 4)} kg m/W, s_act = {_fmt(scaling['s_act'])}, "
-         f"w_meta = {_fmt(scaling['w_meta'])}, w_act = {_fmt(scaling['w_act'])}."]
+         "(docs/modelling-choices.md, \"The scaling rule\"). Each muscle set declares the s_meta the rule "
+         "gave it (model.defaults), so a problem built with the defaults is the study's; every run applies "
+         "the rule again to its reference simulation:", ""]
+    for info in [scaling, *scaling.get("other_sets", {}).values()]:
+        L += rule_lines(info)
+    L.append(f"- Constants of every simulation: s_act = {_fmt(scaling['s_act'])}, w_meta = {_fmt(scaling['w_meta'])}, "
+             f"w_act = {_fmt(scaling['w_act'])} (model.defaults.CostConstants).")
     meta = sims[(sims.cost == "meta") & (sims.status == "optimal")]
     for task, g in meta.groupby("task"):
         low = g[g.meta_share < 0.7]

@@ -5,36 +5,35 @@ task x 2 x 2 (4), and the sensitivity study of section 4 (one property at a time
 between the two plantarflexor fibres, all else mixed; one cyclist, 60 rpm / 13 N m, both costs).
 Each result is cached under a SHA-256 of everything it depends on: the processed trial and the
 cyclist's model (file contents), the fibre types, the cost, the model settings (cost constants,
-curve parameters, peak efficiencies: `Job.settings`), the seed, and the source of model/ (every .py and data file) with the pipeline code
-that reads trials and writes results, so a rerun with nothing
-changed solves nothing and a changed constant redoes only what depends on it. A failed solve is
+curve parameters, peak efficiencies, muscle set: `Job.settings`), the seeds, and the code a job
+runs: every project module that `JOB_CODE` imports and the data they read, found from the
+imports (model.provenance.code_digest), so a rerun with nothing changed solves nothing and an
+edit redoes exactly what it can change. A failed solve is
 retried from other seeds (`RETRY_SEEDS`), then reported as failed. An exception (a bug, or a
 trial the problem cannot be built from) is an error: reported with its traceback, not retried.
 """
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import hashlib
 import json
 import os
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterable
 
 
 from model.defaults import (DEFAULT_SETTINGS, FAST, FIBRE_COMBINATIONS, MIXED, SLOW, STUDY_MUSCLES,
                             ModelSettings)
 from model.fibres import FibreType
-from pipelines import REPOSITORY
+from model.provenance import code_digest, file_lock, sha256_file
 from pipelines.runtime.atomic import write_text_atomic
 from pipelines.runtime.executor import Executor, Outcome, make_executor
 from pipelines.runtime.machine import machine_description
 
-MODEL_DIR = REPOSITORY / "model"
-#: code outside model/ that also shapes a result: how trials are read and results written
-RESULT_CODE = [REPOSITORY / "pipelines" / n for n in ("processing/processed.py", "study/simulate.py", "study/batch.py")]
+#: the module whose `simulate` a job runs (it builds the problem, from the trial on, and solves
+#: it): what it imports, at any depth, is the code a result depends on
+JOB_CODE = ("pipelines.study.simulate",)
 #: lock files in the cache folder (no leading dot: that marks temporary files). Every run holds
 #: RUN_LOCK shared; a run that can take it exclusively at its start is alone and may remove
 #: temporary files. WRITE_LOCK is held while one result is written.
@@ -112,26 +111,21 @@ def study_jobs(processed: Path, sensitivity: bool = True, seed: int = 0,
 
 
 def code_version() -> str:
-    """SHA-256 of model/'s source and data and of the pipeline code that feeds it."""
-    h = hashlib.sha256()
-    files = [p for p in sorted(MODEL_DIR.rglob("*"))
-             if p.is_file() and p.suffix in (".py", ".json") and "__pycache__" not in p.parts]
-    for p in files + RESULT_CODE:
-        h.update(p.name.encode() if p in RESULT_CODE else p.relative_to(MODEL_DIR).as_posix().encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()
+    """SHA-256 of the code a job runs (JOB_CODE and all it imports, with the data they read)."""
+    return code_digest(JOB_CODE)
 
 
 def cache_key(job: Job, processed: Path, version: str) -> str:
+    """The job's result's key: the bytes of its processed trial, the trial's metadata and the
+    cyclist's model, its fibre types, cost, settings and seeds (its own and RETRY_SEEDS), and
+    `version` (code_version)."""
     folder = processed / job.trial.split("_")[0]
     meta = json.loads((folder / f"{job.trial}.json").read_text())
-    h = hashlib.sha256()
-    for f in (folder / f"{job.trial}.csv", folder / f"{job.trial}.json", folder / meta["model_file"]):
-        h.update(f.read_bytes())
-    h.update(json.dumps({"fibres": [asdict(f) for f in job.fibre_types], "cost": job.cost,
-                         "settings": asdict(job.settings), "seed": job.seed, "model": version},
-                        sort_keys=True).encode())
-    return h.hexdigest()[:20]
+    inputs = [sha256_file(folder / name) for name in (f"{job.trial}.csv", f"{job.trial}.json", meta["model_file"])]
+    blob = json.dumps({"inputs": inputs, "fibres": [asdict(f) for f in job.fibre_types], "cost": job.cost,
+                       "settings": asdict(job.settings), "seed": job.seed, "retry_seeds": RETRY_SEEDS,
+                       "code": version}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
 def run_job(job: Job, processed: Path, key: str) -> tuple:
@@ -186,29 +180,6 @@ def _crash_file(cache: Path, key: str) -> Path:
     return cache / f"{key}.crash.txt"
 
 
-@contextlib.contextmanager
-def _locked(path: Path, exclusive: bool = True) -> Iterator[None]:
-    """Hold an advisory lock (flock) on `path` for the block; flock also holds across the
-    machines sharing a folder on NFS (Linux emulates it with POSIX locks there)."""
-    with open(path, "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
-        yield
-
-
-@contextlib.contextmanager
-def _run_holding(cache: Path) -> Iterator[bool]:
-    """Hold the cache for one run (RUN_LOCK, shared with other runs); yields whether this run
-    was alone when it started, i.e. whether temporary files there are stale."""
-    with open(cache / RUN_LOCK, "a") as f:
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            alone = True
-        except BlockingIOError:
-            alone = False
-        fcntl.flock(f, fcntl.LOCK_SH)  # from here on, other runs may start beside this one
-        yield alone
-
-
 def record_outcome(outcome: Outcome, cache: Path) -> str:
     """Cache a job's result (written atomically, series first, JSON last: the JSON's presence
     means a whole result) or write its crash file; returns the classification. A result is
@@ -217,7 +188,7 @@ def record_outcome(outcome: Outcome, cache: Path) -> str:
     from pipelines.study.simulate import write_result
     kind = classify(outcome)
     key = outcome.key
-    with _locked(cache / WRITE_LOCK):
+    with file_lock(cache / WRITE_LOCK):
         if kind in ("solved", "failed"):
             result, extra = outcome.value
             if not (cache / f"{key}.json").is_file():
@@ -269,7 +240,7 @@ def run_batch(processed: Path, cache: Path, jobs: list[Job], workers: int | None
     is). Two runs may share a cache folder (on one machine or on several): each result is
     written whole, once (record_outcome)."""
     cache.mkdir(parents=True, exist_ok=True)
-    with _run_holding(cache) as alone:
+    with file_lock(cache / RUN_LOCK, shared=True) as alone:  # alone: temporary files are stale
         return _run_missing(processed, cache, jobs, workers, progress, executor, scheduler, alone)
 
 
@@ -316,7 +287,8 @@ def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | N
             trace = crash.read_text() if crash.is_file() else ""
             rows.append({**asdict(j), **errors.get(keys[j.sim_id], {}), "status": "error", "traceback": trace,
                          "message": trace.strip().splitlines()[-1] if trace else "no result"})
-    return rows, {"solved": len(todo), "cached": len(jobs) - sum(1 for j in jobs if keys[j.sim_id] in missing),
+    # counted by key: two jobs of one key are one simulation
+    return rows, {"solved": len(todo), "cached": len(set(keys.values()) - set(missing)),
                   "wall_s": time.perf_counter() - t0,
                   "workers": workers, "outcomes": kinds, **run_on,
                   "solved_keys": sorted(missing), "job_keys": [keys[j.sim_id] for j in jobs]}
@@ -330,5 +302,5 @@ def merge_batch_stats(first: dict, second: dict) -> dict:
                 for k in {*first["outcomes"], *second["outcomes"]}}
     run_on = {k: first.get(k) if second.get(k) is None else second[k] for k in ("executor", "startup_s")}
     return {**second, **run_on, "solved": len(solved), "outcomes": outcomes,
-            "cached": sum(1 for k in second["job_keys"] if k not in solved),
+            "cached": len(set(second["job_keys"]) - solved),
             "wall_s": first["wall_s"] + second["wall_s"], "solved_keys": sorted(solved)}

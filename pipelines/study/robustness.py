@@ -36,8 +36,7 @@ from typing import Any, Callable
 
 import pandas as pd
 
-from model.cost_scaling import RULE_W_META
-from model.defaults import DEFAULT_SETTINGS, PEAK_EFFICIENCY_SOURCES, ModelSettings
+from model.defaults import DEFAULT_COST_CONSTANTS, DEFAULT_SETTINGS, PEAK_EFFICIENCY_SOURCES, ModelSettings
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.study.batch import Job, run_batch, study_jobs
 from pipelines.study.findings import recruitment_order
@@ -87,7 +86,7 @@ class SettingsFactor:
 
 
 SETTINGS_FACTORS: dict[str, SettingsFactor] = {
-    "w_meta": SettingsFactor(W_META_VALUES, RULE_W_META, _weights),
+    "w_meta": SettingsFactor(W_META_VALUES, DEFAULT_COST_CONSTANTS.w_meta, _weights),
     # these two leave the min-activation optimum alone but not the metabolic cost reported for it
     "peak_efficiency": SettingsFactor(tuple(PEAK_EFFICIENCY_SOURCES), next(iter(PEAK_EFFICIENCY_SOURCES)),
                                       _efficiencies, changes_act=True),
@@ -246,8 +245,11 @@ def run_factor(factor: str, processed: Path, cache: Path, inputs_root: Path, exe
         rows, _ = run_batch(folder, cache, jobs, workers, progress, executor=executor)
         row_of = dict(zip(distinct, rows))  # run_batch keeps the jobs' order
         for p in pts:
-            w = p.value if p.factor == "w_meta" else None  # the sweep's own weight, else the rule's
-            refs[p.key] = rule_from_row(p.settings, row_of[_reference_settings(p)], note, w_meta=w)[0]
+            declared = p.settings.resolved()
+            if (p.is_default or p.factor == "w_meta") and declared.cost_constants.s_meta is not None:
+                refs[p.key] = declared  # the study's s_meta: the default is the study's own run
+            else:  # the muscles' metabolic term changed (or no s_meta is declared): the rule again
+                refs[p.key] = rule_from_row(p.settings, row_of[_reference_settings(p)], note)[0]
     t_refs = time.perf_counter() - t0 - t_inputs
     tables, stats = [], {"solved": 0, "cached": 0}
     for folder, pts in _by_folder(points, lambda p: p.processed).items():

@@ -26,21 +26,18 @@ prints the ranges the processed trials really have, and the time each variant to
 from __future__ import annotations
 
 import argparse
-import contextlib
-import fcntl
-import hashlib
 import json
 import math
 import shutil
 import sys
 import time
-from collections.abc import Collection, Iterator
+from collections.abc import Collection
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from pipelines import REPOSITORY
+from model.provenance import code_digest, file_lock
 from pipelines.runtime.atomic import write_text_atomic
 
 #: the sweep values, deg for the ranges and grid intervals for the mesh; each is named with its
@@ -92,25 +89,11 @@ def _check(factor: str, value: float) -> None:
 
 # --- What the variant depends on ------------------------------------------------------------------
 
-def code_files() -> list[Path]:
-    """The repository's source files that recording and processing a variant can run: the
-    import graph of _ENTRY_MODULES, followed statically as the reproduction's stage stamps follow
-    it (pipelines.runtime.stage_cache.code_files: the answer does not depend on what a worker happens to
-    have imported), plus the marker sets the processing reads."""
-    from pipelines.runtime.stage_cache import code_files as imported_files
-    data = sorted((REPOSITORY / "pipelines" / "recordings" / "markersets").glob("*.toml"))
-    return sorted(set(imported_files(_ENTRY_MODULES, REPOSITORY)) | set(data))
-
-
 def code_version() -> str:
-    """SHA-256 (16 hex digits) of code_files() and the reference model the calibration reads."""
-    from pipelines.processing.settings import REFERENCE_MODEL
-    h = hashlib.sha256()
-    files = code_files() + [Path(REFERENCE_MODEL)]
-    for f in files:
-        h.update(str(f.relative_to(REPOSITORY) if f.is_relative_to(REPOSITORY) else f.name).encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    """SHA-256 (16 hex digits) of the code that records and processes a variant: the modules
+    _ENTRY_MODULES import and the data they read (model.provenance.code_digest: the answer does
+    not depend on what a worker happens to have imported)."""
+    return code_digest(_ENTRY_MODULES)[:16]
 
 
 def _key(settings: dict[str, float], seed: int, cyclists: list[str] | None) -> dict:
@@ -128,19 +111,6 @@ def _stamped(folder: Path, key: dict) -> bool:
     return d.get("key") == key and (folder / "processed").is_dir()
 
 
-@contextlib.contextmanager
-def _locked(path: Path) -> Iterator[None]:
-    """An exclusive lock on `path` (created), held while the block runs: one process makes a
-    variant while the others wait for it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
-
-
 # --- Making a variant -----------------------------------------------------------------------------
 
 def _default_recording(root: Path, seed: int, cyclists: list[str] | None,
@@ -156,7 +126,7 @@ def _default_recording(root: Path, seed: int, cyclists: list[str] | None,
     folder = root / DEFAULT_RECORDING / f"seed={seed}" / ("all" if cyclists is None else "-".join(cyclists))
     raw = folder / "raw"
     t0 = time.perf_counter()
-    with _locked(folder.with_name(f".{folder.name}.lock")):
+    with file_lock(folder.with_name(f".{folder.name}.lock")):
         if (raw / LAB_STAMP).is_file() and stale_lab_recordings(raw, seed, cyclists=cyclists) is None:
             return raw, 0.0
         if folder.exists():
@@ -275,7 +245,7 @@ def prepare_variant(settings: dict[str, float], root: Path, seed: int = 0, *,
     key = _key(settings, seed, ids)
     if _stamped(folder, key):
         return folder / "processed"
-    with _locked(root / f".{folder.name}.lock"):
+    with file_lock(root / f".{folder.name}.lock"):
         if not _stamped(folder, key):          # another worker may have made it meanwhile
             t0 = time.perf_counter()
             if folder.exists():                # a stale or half-made variant: from scratch

@@ -1,7 +1,9 @@
 """The study's batch and everything computed from it: `python -m pipelines.study`.
 
-Sets s_meta by the scaling rule from its reference simulation (model/cost_scaling.py), then runs
-(or reuses from the cache) every simulation of the batch with those constants, writes
+Runs (or reuses from the cache) every simulation of the batch with the settings' constants (the
+study's: model.defaults), the scaling rule's reference simulation of every muscle set beside them
+(the report shows the rule's s_meta next to the declared one; a set that declares none gets the
+rule's before its metabolic simulations: model/cost_scaling.py), writes
 paper/results/simulations.csv, paper/tables/table1.csv (+ .md) and table1_stats.csv (+ .md),
 Figures 2 and 4-7, and returns what the report needs.
 """
@@ -86,48 +88,35 @@ def reference_job(trial: str, settings: ModelSettings, seed: int = 0) -> Job:
                "act", seed, settings_for_cost(settings, "act"))
 
 
-def rule_from_row(settings: ModelSettings, row: dict, note: str = "",
-                  w_meta: float | None = None) -> tuple[ModelSettings, dict]:
-    """The settings with the scaling rule applied from the reference's result `row` (a
-    run_batch row), and what the report says about it; `w_meta` None takes the rule's
-    (RULE_W_META). Raises if the reference did not solve."""
-    from model.cost_scaling import RULE_W_META, scaled_settings
+def rule_from_row(settings: ModelSettings, row: dict, note: str = "") -> tuple[ModelSettings, dict]:
+    """The settings with the scaling rule's s_meta from the reference's result `row` (a
+    run_batch row; s_act and the weights the settings' own), and what the report says about it:
+    the rule's s_meta and the one the settings declare ("declared_s_meta", None if none).
+    Raises if the reference did not solve."""
+    from model.cost_scaling import scaled_settings
     if row.get("status") != "optimal":
         raise RuntimeError(f"the scaling rule's reference simulation {row.get('sim_id')} did not solve "
                            f"({row.get('status')}: {row.get('message')}); s_meta cannot be set without it")
-    derived = scaled_settings(settings, row["terms"], w_meta=RULE_W_META if w_meta is None else w_meta)
+    derived = scaled_settings(settings, row["terms"])
     c = derived.cost_constants
     info = {"trial": row["trial"], "fibres": row["fibres"], "cost": row["cost"], "seed": row.get("seed"),
             "note": note, "meta_term": row["terms"]["meta_term"], "act_term": row["terms"]["act_term"],
             "s_meta": c.s_meta, "s_act": c.s_act, "w_meta": c.w_meta, "w_act": c.w_act,
+            "declared_s_meta": settings.resolved().cost_constants.s_meta, "muscles": settings.muscles.name,
             "cache_key": row.get("cache_key")}
-    return derived, info
-
-
-def scaled_study_settings(processed: Path, cache: Path, settings: ModelSettings = DEFAULT_SETTINGS,
-                          workers: int | None = None, progress: bool = True, seed: int = 0,
-                          executor=None, beside: list[Job] | tuple = ()) -> tuple[ModelSettings, dict]:
-    """The scaling rule applied for a study of `processed` with `settings`: its reference
-    simulation solved (or taken from the cache), then s_meta and s_act from it
-    (model/cost_scaling.py). `beside`: jobs that do not depend on the rule, run with the
-    reference (their results are cached; the report of that run is the returned dict's
-    "batch")."""
-    (derived, info), = scaled_settings_of(processed, cache, [settings], workers, progress, seed, executor, beside)
     return derived, info
 
 
 def scaled_settings_of(processed: Path, cache: Path, settings: list[ModelSettings],
                        workers: int | None = None, progress: bool = True, seed: int = 0,
-                       executor=None, beside: list[Job] | tuple = ()) -> list[tuple[ModelSettings, dict]]:
-    """`scaled_study_settings` for several settings at once (each muscle set has its own
-    reference simulation), their references solved in one batch with `beside`; the batch's
-    report is the first entry's "batch"."""
+                       executor=None, beside: list[Job] | tuple = ()) -> tuple[list[tuple[ModelSettings, dict]], list[dict], dict]:
+    """The scaling rule for each of `settings` (each muscle set has its own reference
+    simulation), their references solved in one batch with `beside`: ([(the settings with the
+    rule's s_meta, the report's entry)], the rows of `beside`, the batch's stats)."""
     trial, note = reference_trial(processed)
     refs = [reference_job(trial, s, seed) for s in settings]
     rows, stats = run_batch(processed, cache, [*refs, *beside], workers, progress, executor=executor)
-    out = [rule_from_row(s, row, note) for s, row in zip(settings, rows)]
-    out[0][1]["batch"] = stats
-    return out
+    return [rule_from_row(s, row, note) for s, row in zip(settings, rows)], rows[len(refs):], stats
 
 
 def other_muscle_sets(settings: ModelSettings) -> list[ModelSettings]:
@@ -150,37 +139,48 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
                     only: list[str] | None = None, sensitivity: bool = True,
                     progress: bool = True, settings: ModelSettings = DEFAULT_SETTINGS,
                     scheduler: str | None = None) -> tuple[pd.DataFrame, list[dict], dict, dict]:
-    """The scaling rule from its reference simulation first (`scaled_study_settings`), with the
-    min-activation jobs beside it (eq. 2.3 reads none of the rule's constants:
-    model.cost_scaling.settings_for_cost), then the rest of the batch with those constants
-    (solved or from the cache) and paper/results/simulations.csv, rewritten only when its
-    content changed. The trials beyond the study's design (a real cyclist's) run with every
-    other named muscle set too, each with its own scaling rule (`other_muscle_sets`). Returns
-    (simulations table, result rows, batch stats of both parts, the scaling rule as applied:
-    its report entries, "settings" and, per other muscle set, "other_sets"). `scheduler`: as
-    pipelines.runtime.executor.make_executor (None: a Dask LocalCluster)."""
+    """The batch with the settings' constants (solved or from the cache), the scaling rule's
+    reference simulation of each muscle set beside it, and paper/results/simulations.csv,
+    rewritten only when its content changed. The trials beyond the study's design (a real
+    cyclist's) run with every other named muscle set too (`other_muscle_sets`). A muscle set that
+    declares no s_meta (model.muscle_sets) gets the rule's: its reference and the min-activation
+    jobs (which read no eq. 2.4 constant) run first, then the rest. Returns (simulations table,
+    result rows, batch stats, the scaling rule as this run found it: the report's entry of the
+    settings' set with "settings" and, per other muscle set, "other_sets")."""
+    from model.cost_scaling import settings_for_cost
     candidates = other_muscle_sets(settings)
-    before_rule = select(batch_jobs(processed, sensitivity, settings, candidates), only)
-    others = [s for s in candidates if any(j.settings.muscles == s.muscles for j in before_rule)]
+    wanted = select(batch_jobs(processed, sensitivity, settings, candidates), only)
+    others = [s for s in candidates if any(j.settings.muscles == s.muscles for j in wanted)]
+    sets = declared = [settings, *others]
+    undeclared = [s for s in sets if s.resolved().cost_constants.s_meta is None]
     # one executor for both parts: a LocalCluster starts once (only if either has work), sized
     # for the whole batch
     with make_executor(workers, scheduler) as ex:
         if hasattr(ex, "expect"):
-            ex.expect(len(before_rule))
-        # beside the references: the jobs that need no rule
-        (settings, scaling), *scaled_others = scaled_settings_of(
-            processed, cache, [settings, *others], workers, progress, executor=ex,
-            beside=[j for j in before_rule if j.cost == "act"])
-        jobs = select(batch_jobs(processed, sensitivity, settings, [s for s, _ in scaled_others]), only)
-        rows, batch_stats = run_batch(processed, cache, jobs, workers, progress, executor=ex)
-    batch_stats = merge_batch_stats(scaling.pop("batch"), batch_stats)
+            ex.expect(len(wanted) + len(sets))
+        first = None
+        if undeclared:  # the rule in earnest: its references first, with the jobs that need no s_meta
+            ruled, _, first = scaled_settings_of(processed, cache, undeclared, workers, progress, executor=ex,
+                                                 beside=[j for j in wanted if j.cost == "act"])
+            sets = [next((d for u, (d, _) in zip(undeclared, ruled) if u == s), s) for s in sets]
+        settings, others = sets[0], sets[1:]
+        jobs = select(batch_jobs(processed, sensitivity, settings, others), only)
+        trial, note = reference_trial(processed)
+        refs = [reference_job(trial, s) for s in sets]
+        all_rows, batch_stats = run_batch(processed, cache, [*refs, *jobs], workers, progress, executor=ex)
+    if first is not None:
+        batch_stats = merge_batch_stats(first, batch_stats)
+    rows = all_rows[len(refs):]
+    infos = [rule_from_row(s, row, note)[1] for s, row in zip(declared, all_rows[:len(refs)])]
     sims = simulations_table(rows, processed)
     csv = out / "results" / "simulations.csv"
     text = sims.to_csv(index=False, float_format="%.6g")
     if not csv.is_file() or csv.read_text() != text:
         write_text_atomic(csv, text)
-    return sims, rows, batch_stats, scaling | {"settings": settings, "other_sets": {
-        s.muscles.name: info | {"settings": s} for s, info in scaled_others}}
+    used = {s.muscles.name: settings_for_cost(s, "meta").cost_constants.s_meta for s in sets}
+    scaling = [info | {"used_s_meta": used[info["muscles"]]} for info in infos]
+    return sims, rows, batch_stats, scaling[0] | {"settings": settings, "other_sets": {
+        s.muscles.name: info | {"settings": s} for s, info in zip(others, scaling[1:])}}
 
 
 def study_statistics(sims: pd.DataFrame, out: Path) -> dict:

@@ -42,7 +42,7 @@ def model_for(fibres, cost, nodes: int, ankle_support: str = "none",
     """The process's model of this structure (built at first use) with these fibres in it; the
     settings' muscle set is part of the structure."""
     from model.defaults import FIBRE_COMBINATIONS
-    from model.ocp import set_ankle_support, set_cost_constants, structure_key_settings
+    from model.ocp import constants_for, set_ankle_support, set_cost_constants, structure_key_settings
     n = len(FIBRE_COMBINATIONS[fibres] if isinstance(fibres, str) else tuple(fibres))
     key = (n, cost, nodes, *structure_key_settings(settings, cost, ankle_support))
     m = _MODELS.pop(key, None)
@@ -52,7 +52,7 @@ def model_for(fibres, cost, nodes: int, ankle_support: str = "none",
     while len(_MODELS) > MAX_MODELS:
         _MODELS.pop(next(iter(_MODELS)))
     set_fibres(m, fibres)
-    set_cost_constants(m, settings.cost_constants)
+    set_cost_constants(m, constants_for(settings, cost))
     set_ankle_support(m, ankle_support)
     return m
 

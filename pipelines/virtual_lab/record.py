@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from model.provenance import code_digest, file_digests
 from pipelines.recordings.markersets import load_marker_set
 from pipelines.virtual_lab.cohort import LabOverrides, fitted_knee_deg, make_cohort
 from pipelines.virtual_lab.pedal_forces import KAUTZ_DIR, load_kautz
@@ -23,16 +24,12 @@ STAMP = "virtual_lab.json"
 
 
 def lab_version(kautz_dir: Path = KAUTZ_DIR) -> str:
-    """SHA-256 of the virtual lab's code and data (and the pedal profiles it reads)."""
-    here = Path(__file__).resolve().parent
-    files = sorted(p for p in here.rglob("*") if p.is_file() and p.suffix in (".py", ".json", ".toml")
-                   and "__pycache__" not in p.parts)
-    files += sorted(Path(kautz_dir).glob("*.csv"))
-    h = hashlib.sha256()
-    for f in files:
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    """SHA-256 (16 hex digits) of the code that records a session (this module and all it
+    imports, with the data they read: model.provenance.code_digest) and of the pedal profiles it
+    reads."""
+    blob = json.dumps({"code": code_digest(("pipelines.virtual_lab.record",)),
+                       "profiles": sorted(file_digests(sorted(Path(kautz_dir).glob("*.csv"))).values())})
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def stale_lab_recordings(out: Path, seed: int, overrides: LabOverrides = LabOverrides(),
