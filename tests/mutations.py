@@ -12,6 +12,7 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1]
 SCRATCH = Path(tempfile.gettempdir())
 PHYS = "tests/test_solution_physics.py"
+STATS = "tests/test_statistics.py"
 M = [
  ("ratio-swap", "pipelines/study/statistics.py", '    ratio = slow / fast', '    ratio = fast / slow', ["tests/test_statistics.py"]),
  ("ratio-mean-as-max", "pipelines/study/statistics.py", "return float(np.trapezoid(x, t) / (t[-1] - t[0]))", "return float(np.max(x))", ["tests/test_statistics.py"]),
@@ -37,6 +38,14 @@ M = [
  ("anova-between-subject", "pipelines/study/statistics.py", '        res = AnovaRM(complete, depvar=dv, subject="cyclist", within=["cost", "condition"]).fit()\n',
      '        import statsmodels.formula.api as smf, statsmodels.api as sm; _t = sm.stats.anova_lm(smf.ols(f"{dv} ~ C(cost) * C(condition)", complete).fit(), typ=2).drop("Residual"); _t = _t.assign(**{"F Value": _t.F, "Num DF": _t.df, "Den DF": float(len(complete) - 6), "Pr > F": _t["PR(>F)"]}); _t.index = ["cost", "condition", "cost:condition"]; res = type("R", (), {"anova_table": _t})()\n',
      ["tests/test_statistics.py"]),
+ ("population-plain-mean", "pipelines/study/statistics.py", 'sum(u["F0_n"] * value_of(u["unit"]) for u in us) / sum(u["F0_n"] for u in us))',
+     'sum(value_of(u["unit"]) for u in us) / len(us))',
+     [STATS + "::test_a_slots_population_is_the_F0_weighted_mean_of_its_units", STATS + "::test_population_series_and_activations_weight_a_slots_units_by_F0",
+      STATS + "::test_simulation_row_of_a_muscle_set_weights_a_slots_units_by_F0"]),
+ ("posthoc-cost-unpaired", "pipelines/study/statistics.py", "            t = sps.ttest_rel(a, b)\n", "            t = sps.ttest_ind(a, b)\n",
+     [STATS + "::test_posthoc_t_tests_are_paired_over_cyclists"]),
+ ("posthoc-conditions-unpaired", "pipelines/study/statistics.py", "t = sps.ttest_rel(wide[(cost, c1)], wide[(cost, c2)])",
+     "t = sps.ttest_ind(wide[(cost, c1)], wide[(cost, c2)])", [STATS + "::test_posthoc_t_tests_are_paired_over_cyclists"]),
  ("fv-lengthening-plateau-1.5", "model/defaults.py", "    fv_ecc_max: float = 1.8", "    fv_ecc_max: float = 1.5", ["tests/test_curves.py::test_the_lengthening_branch_is_the_cited_one"]),
  ("cost-integrals-rectangles", "model/ocp.py", "    return sum(w[t] * f(i, t) for i in m.UNITS for t in m.nodes)", "    return sum(m.h * f(i, t) for i in m.UNITS for t in m.nodes)",
      [PHYS + "::test_the_reported_cost_integrals_are_the_trapezoid_of_the_reported_series"]),

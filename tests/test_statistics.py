@@ -141,3 +141,122 @@ def test_ratio_table_refuses_slow_fast_rows_without_one_slow_and_one_fast(tmp_pa
     rows[0]["pf2_type"] = "slow"
     with pytest.raises(ValueError, match="not one slow and one fast"):
         ratio_table(simulations_table(rows, tmp_path))
+
+
+# --- A fibre slot that holds several units (a muscle set): its population is F0-weighted --------
+# pf1: two units of unequal F0, pf2: one unit, df (slot None): two units of its own.
+SET_UNITS = [{"unit": "gasmed_pf1", "slot": "pf1", "F0_n": 3000.0},
+             {"unit": "soleus_pf1", "slot": "pf1", "F0_n": 6000.0},
+             {"unit": "soleus_pf2", "slot": "pf2", "F0_n": 2500.0},
+             {"unit": "tibant", "slot": None, "F0_n": 1000.0},
+             {"unit": "extdig", "slot": None, "F0_n": 3000.0}]
+SET_ACTIVATION = {"gasmed_pf1": 0.2, "soleus_pf1": 0.5, "soleus_pf2": 0.7, "tibant": 0.1, "extdig": 0.3}
+# by hand:
+#   pf1 = (3000*0.2 + 6000*0.5) / (3000 + 6000) = (600 + 3000) / 9000 = 0.4   (plain mean 0.35)
+#   pf2 = its one unit's value                                         = 0.7
+#   df  = (1000*0.1 + 3000*0.3) / (1000 + 3000) = (100 + 900) / 4000   = 0.25  (plain mean 0.2)
+SET_POPULATIONS = {"pf1": 0.4, "pf2": 0.7, "df": 0.25}
+
+
+def test_a_slots_population_is_the_F0_weighted_mean_of_its_units():
+    from pipelines.study.statistics import populations
+    got = populations(SET_UNITS, SET_ACTIVATION.__getitem__)
+    assert got == pytest.approx(SET_POPULATIONS, rel=1e-12)
+    # one unit per population (the study's muscles, units=None): each unit's own value
+    assert populations(None, {"pf1": 0.3, "pf2": 0.6, "df": 0.05}.__getitem__) == {"pf1": 0.3, "pf2": 0.6, "df": 0.05}
+    # a slot with one unit of any F0 is that unit's value; "df" never joins a fibre slot
+    one = [{"unit": "a", "slot": "pf1", "F0_n": 1234.0}, {"unit": "b", "slot": None, "F0_n": 50.0}]
+    assert populations(one, {"a": 0.8, "b": 0.1}.__getitem__) == {"pf1": 0.8, "df": 0.1}
+
+
+def test_population_series_and_activations_weight_a_slots_units_by_F0():
+    from pipelines.study.statistics import population_activations, population_series
+    s = pd.DataFrame({f"{u}_activation": np.full(5, a) for u, a in SET_ACTIVATION.items()})
+    got = population_series(s, SET_UNITS)
+    assert set(got) == {"pf1", "pf2", "df"}
+    for g, v in SET_POPULATIONS.items():
+        np.testing.assert_allclose(got[g], np.full(5, v), rtol=1e-12, err_msg=g)
+    assert population_activations(SET_UNITS, dict(SET_ACTIVATION)) == pytest.approx(
+        {"mean_act_pf1": 0.4, "mean_act_pf2": 0.7, "mean_act_df": 0.25}, rel=1e-12)
+
+
+def test_simulation_row_of_a_muscle_set_weights_a_slots_units_by_F0(tmp_path):
+    """A result row of a muscle set (its "muscle_units"), through simulations_table and
+    ratio_table: the slot means are F0-weighted, each unit keeps its own column."""
+    import json
+    from pipelines.study.statistics import ratio_table, simulation_row, simulations_table
+    (tmp_path / "S1").mkdir()
+    meta = {"subject": "S1", "trial": "60rpm_13Nm", "task": "pedalling", "cadence_rpm": 60,
+            "torque_nm": 13, "model_mass_kg": 60.0, "pedal_distance_m": 1.08, "duration_s": 1.0}
+    (tmp_path / "S1" / "S1_60rpm_13Nm.json").write_text(json.dumps(meta))
+    t = np.linspace(0, 1.0, 11)
+    series = pd.DataFrame({"time_s": t, "ankle_angle_rad": np.sin(t), "ankle_angle_exp_rad": np.sin(t),
+                           "ankle_muscle_torque_nm": np.cos(t), "ankle_torque_exp_nm": np.cos(t)})
+    rate = {"gasmed_pf1": 10.0, "soleus_pf1": 20.0, "soleus_pf2": 30.0, "tibant": 500.0, "extdig": 500.0}
+    for u, a in SET_ACTIVATION.items():
+        series[f"{u}_activation"] = np.full(len(t), a)
+        series[f"{u}_metabolic_rate_w"] = np.full(len(t), rate[u])
+    f = tmp_path / "S1_60rpm_13Nm_meta.series.csv"
+    series.to_csv(f, index=False)
+    r = {"sim_id": "S1_60rpm_13Nm_slow-fast_meta", "task": "pedalling", "trial": "S1_60rpm_13Nm",
+         "fibres": "slow-fast", "cost": "meta", "seed": 0, "status": "optimal", "iterations": 10,
+         "timings": {"build_s": 1, "solve_s": 1}, "objective": 1.0,
+         "shares": {"phy_share": 0.95, "meta_share": 0.8}, "pf1_type": "slow", "pf2_type": "fast",
+         "muscles": "triceps-surae", "muscle_units": SET_UNITS, "series_file": str(f)}
+    row = simulation_row(r, tmp_path)
+    for u, a in SET_ACTIVATION.items():
+        assert row[f"mean_act_{u}"] == pytest.approx(a, rel=1e-12), u
+    assert row["mean_act_pf1"] == pytest.approx(0.4, rel=1e-12)
+    assert row["mean_act_pf2"] == pytest.approx(0.7, rel=1e-12)
+    assert row["mean_act_df"] == pytest.approx(0.25, rel=1e-12)
+    # the plantarflexors' energy: their rates summed (not weighted), the dorsiflexors' left out:
+    # (10 + 20 + 30) W * 1 s / (60 kg * 1.08 m) = 60 / 64.8 = 0.9259259259... J/kg/m
+    assert row["metabolic_cost"] == pytest.approx(0.9259259259259259, rel=1e-12)
+    sims = simulations_table([r], tmp_path)
+    assert sims.loc[0, ["mean_act_pf1", "mean_act_pf2", "mean_act_df"]].tolist() == pytest.approx([0.4, 0.7, 0.25], rel=1e-12)
+    assert {f"mean_act_{u}" for u in SET_ACTIVATION} <= set(sims.columns)
+    # pf1 slow, pf2 fast: ratio = 0.4 / 0.7 = 0.5714285714... (a plain mean would give 0.35 / 0.7 = 0.5)
+    assert ratio_table(sims).ratio.tolist() == pytest.approx([0.5714285714285714], rel=1e-12)
+
+
+def test_posthoc_t_tests_are_paired_over_cyclists():
+    """Four cyclists whose ratios are 1, 2, 3, 4 apart (a spread far larger than any contrast),
+    with small, consistent differences within each cyclist: paired t-tests find them, unpaired
+    ones do not. Expected t and df by hand: t = mean(d) / (sd(d) / sqrt(n)), df = n - 1 = 3,
+    d = (first level) - (second level) for each cyclist."""
+    from scipy import stats as sps
+    offset = np.array([1.0, 2.0, 3.0, 4.0])
+    ratio = {("act", "60rpm_13Nm"): offset,
+             ("meta", "60rpm_13Nm"): offset + [0.1, 0.2, 0.1, 0.2],
+             ("act", "140rpm_13Nm"): offset + [0.2, 0.4, 0.2, 0.4],
+             ("meta", "140rpm_13Nm"): offset + [0.3, 0.7, 0.3, 0.7]}
+    rows = [{"cyclist": f"S{i + 1}", "condition": cond, "cadence_rpm": int(cond.split("rpm")[0]),
+             "torque_nm": 13, "cost": cost, "ratio": v[i]}
+            for (cost, cond), v in ratio.items() for i in range(4)]
+    d = pd.DataFrame(rows)[["cyclist", "condition", "cadence_rpm", "torque_nm", "cost", "ratio"]]
+    # by hand, n = 4, df = 3; every d below is of the form m + (-e, +e, -e, +e), so
+    # sd(d) = sqrt(4 e^2 / 3) = 2e / sqrt(3), se = sd / 2 = e / sqrt(3), t = m sqrt(3) / e:
+    #   act vs meta at 60 rpm:  d = -(0.1, 0.2, 0.1, 0.2): m = -0.15, e = 0.05 -> t = -3 sqrt(3) = -5.196152422706632
+    #   act vs meta at 140 rpm: d = -(0.1, 0.3, 0.1, 0.3): m = -0.2,  e = 0.1  -> t = -2 sqrt(3) = -3.4641016151377544
+    #   act: 60 vs 140 rpm:     d = -(0.2, 0.4, 0.2, 0.4): m = -0.3,  e = 0.1  -> t = -3 sqrt(3) = -5.196152422706632
+    #   meta: 60 vs 140 rpm:    d = -(0.2, 0.5, 0.2, 0.5): m = -0.35, e = 0.15 -> t = -7 / sqrt(3) = -4.041451884327381
+    expected = {"act vs meta at 60rpm_13Nm": -5.196152422706632,
+                "act vs meta at 140rpm_13Nm": -3.4641016151377544,
+                "act: 60rpm_13Nm vs 140rpm_13Nm": -5.196152422706632,
+                "meta: 60rpm_13Nm vs 140rpm_13Nm": -4.041451884327381}
+    # the construction is sound: an unpaired test of the same numbers sees no difference (|t| < 0.5)
+    for (c1, k1), (c2, k2) in [(("act", "60rpm_13Nm"), ("meta", "60rpm_13Nm")),
+                               (("act", "140rpm_13Nm"), ("meta", "140rpm_13Nm")),
+                               (("act", "60rpm_13Nm"), ("act", "140rpm_13Nm")),
+                               (("meta", "60rpm_13Nm"), ("meta", "140rpm_13Nm"))]:
+        assert abs(sps.ttest_ind(ratio[c1, k1], ratio[c2, k2]).statistic) < 0.5
+    res = anova_and_posthoc(d)
+    print(res.round(4).to_string())
+    t = res[res.test == "paired_t"].set_index("effect")
+    assert sorted(t.index) == sorted(expected)
+    for effect, t_hand in expected.items():
+        assert t.loc[effect, "statistic"] == pytest.approx(t_hand, rel=1e-9), effect
+        assert t.loc[effect, "df"] == "3", effect
+        # two-sided p from the hand t (e.g. 0.0138 for |t| = 5.196, df 3)
+        assert t.loc[effect, "p_value"] == pytest.approx(2 * sps.t.sf(abs(t_hand), 3), rel=1e-9), effect
+    assert (t.p_value < 0.05).all()  # unpaired: p > 0.7 for every contrast
