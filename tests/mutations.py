@@ -13,6 +13,7 @@ SRC = Path(__file__).resolve().parents[1]
 SCRATCH = Path(tempfile.gettempdir())
 PHYS = "tests/test_solution_physics.py"
 STATS = "tests/test_statistics.py"
+EDITS = "tests/test_edits_reach_the_answer.py"
 M = [
  ("ratio-swap", "pipelines/study/statistics.py", '    ratio = slow / fast', '    ratio = fast / slow', ["tests/test_statistics.py"]),
  ("ratio-mean-as-max", "pipelines/study/statistics.py", "return float(np.trapezoid(x, t) / (t[-1] - t[0]))", "return float(np.max(x))", ["tests/test_statistics.py"]),
@@ -83,6 +84,12 @@ M = [
      'parts += [ctypes.util.find_library("amplsolver")]', ["tests/test_stage_cache.py::test_a_piece_missing_after_a_passed_check_is_named"]),
  ("cache-temp-files-cleaned-beside-another-run", "model/provenance.py", "            yield alone\n", "            yield True\n",
      ["tests/test_dask.py::test_two_runs_writing_one_key_leave_a_whole_pair"]),
+ ("results-key-without-code", "pipelines/study/batch.py", '"code": version}', '"code": ""}',
+     [EDITS + "::test_a_rerun_re_solves_exactly_the_simulations_an_edit_changes"]),
+ ("results-code-without-imports-in-functions", "model/provenance.py", "    for node in ast.walk(tree):", "    for node in tree.body:",
+     [EDITS + "::test_the_job_code_is_found_from_the_imports"]),
+ ("code-without-the-files-it-names", "model/provenance.py", "    out = set(seen.values()) | named\n", "    out = set(seen.values())\n",
+     [EDITS + "::test_the_job_code_is_found_from_the_imports"]),
  ("cache-key-written-twice", "pipelines/study/batch.py", '            if not (cache / f"{key}.json").is_file():\n', "            if True:\n",
      ["tests/test_dask.py::test_two_runs_writing_one_key_leave_a_whole_pair"]),
  ("dask-workers-get-ctrl-c", "pipelines/runtime/dask_worker.py", "            os.setpgrp()\n            signal.signal(signal.SIGINT, signal.SIG_IGN)\n", "            pass\n",
