@@ -124,20 +124,22 @@ def main(argv=None) -> int:
     return 0
 
 
+#: the project modules the benchmark runs (what they import is found: model.provenance)
+BENCH_CODE = ("model.ocp", "model.results", "model.solver", "pipelines.study.simulate")
+
+
 def inputs_key(args) -> str:
-    """SHA-256 of model/'s source, this file, the options and the benchmarked trials' files."""
+    """SHA-256 of the code the benchmark runs (BENCH_CODE and all it imports, with the data they
+    read), this file, the options and the benchmarked trials' files."""
     import hashlib
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256(repr((args.repeats, args.solver_route)).encode())
-    files = sorted((root / "model").rglob("*.py")) + sorted((root / "model" / "data").glob("*.json"))
-    files += [Path(__file__).resolve()]
-    files += [args.processed / t.split("_")[0] / f"{t}.{ext}" for ts in TRIALS.values() for t in ts
+    import json
+    from model.provenance import code_digest, file_digests
+    trials = [args.processed / t.split("_")[0] / f"{t}.{ext}" for ts in TRIALS.values() for t in ts
               for ext in ("csv", "json")]
-    for f in files:
-        if f.is_file():
-            h.update(f.name.encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()
+    blob = json.dumps({"options": [args.repeats, args.solver_route], "code": code_digest(BENCH_CODE),
+                       "script": file_digests([Path(__file__).resolve()]).popitem()[1],
+                       "trials": sorted(file_digests(trials).values())})
+    return hashlib.sha256(blob.encode()).hexdigest()
 
 
 if __name__ == "__main__":

@@ -69,6 +69,16 @@ def scaled_settings(settings: ModelSettings, reference_terms: dict[str, float],
     return replace(settings, cost_constants=c)
 
 
+#: how far (relative) a declared s_meta may lie from the rule's and still be the rule's: the named
+#: sets' values (model.defaults) are written to 6 significant digits
+DECLARED_PRECISION = 1e-4
+
+
+def is_the_rules(declared: float | None, rule: float) -> bool:
+    """Is the declared s_meta the rule's value (to DECLARED_PRECISION)?"""
+    return declared is not None and abs(declared / rule - 1.0) <= DECLARED_PRECISION
+
+
 #: the CostConstants fields that only eq. 2.4 reads: eq. 2.3 (min-activation) has none of them
 EQ24_ONLY_FIELDS = ("s_meta", "s_act", "w_meta", "w_act")
 

@@ -161,7 +161,7 @@ def test_new_cost_constants_change_the_problem(processed):
     from model.ocp import set_cost_constants
     tr, sm = load_inputs(processed, "C01_100rpm_13Nm")
     m = build_problem(tr, sm, "slow-fast", "meta", seed=0)
-    other = replace(DEFAULT_SETTINGS.cost_constants, s_meta=0.0291, w_meta=0.95, w_act=0.05)
+    other = replace(DEFAULT_SETTINGS.cost_constants, s_meta=1.0, w_meta=0.9, w_act=0.1)
     before, reused, fresh = _changed_in_place(
         m, tr, sm, lambda m: set_cost_constants(m, other),
         build_problem(tr, sm, "slow-fast", "meta", seed=0, cost_constants=other))

@@ -72,7 +72,7 @@ def test_two_settings_give_two_model_structures():
 
 def test_a_simulation_with_the_derived_constants_has_equal_scaled_terms_at_the_reference(virtual_lab):
     from pipelines.study.simulate import simulate
-    from pipelines.study.run import reference_trial
+    from pipelines.study.simulate import reference_trial
     processed = virtual_lab[0] / "processed"
     trial, _ = reference_trial(processed)
     assert trial == "C01_60rpm_13Nm"
@@ -162,3 +162,22 @@ def test_a_set_that_declares_no_s_meta_is_refused_by_the_metabolic_cost_with_wha
     assert build_model("slow-fast", "act", nodes=10, settings=bare).s_meta.value == PLACEHOLDER_S_META
     given = replace(bare, cost_constants=replace(DEFAULT_COST_CONSTANTS, s_meta=0.05))
     assert build_model("slow-fast", "meta", nodes=10, settings=given).s_meta.value == 0.05
+
+
+def test_a_set_without_s_meta_gets_the_rules_before_its_metabolic_simulations(virtual_lab, tmp_path):
+    """The reproduction applies the rule in earnest to a set that declares no s_meta: its
+    reference first, then the metabolic simulations with the rule's value, reported as such."""
+    from model.defaults import STUDY_MUSCLES
+    from pipelines.study.run import run_simulations
+    processed = virtual_lab[0] / "processed"
+    mine = replace(DEFAULT_SETTINGS, muscles=replace(STUDY_MUSCLES, name="mine", s_meta=None))
+    sims, _, _, scaling = run_simulations(processed, tmp_path / "out", tmp_path / "cache", workers=1,
+                                          only=["C01", "60rpm_13Nm", "slow-fast", "pedalling"], sensitivity=False,
+                                          progress=False, settings=mine)
+    assert scaling["declared_s_meta"] is None and scaling["muscles"] == "mine"
+    rule = scaling["act_term"] / scaling["meta_term"]  # s_act = 1: s_meta M = A
+    assert scaling["s_meta"] == pytest.approx(rule, rel=1e-12) == scaling["used_s_meta"]
+    meta = sims[sims.cost == "meta"].iloc[0]
+    assert meta.status == "optimal" and meta.s_meta == pytest.approx(rule, rel=1e-12)
+    # the same muscles as the study's: the rule gives the study's declared value again
+    assert rule == pytest.approx(STUDY_MUSCLES.s_meta, rel=1e-5)

@@ -58,21 +58,17 @@ def computation_lines(sims: pd.DataFrame) -> list[str]:
     return L
 
 
-#: how far (relative) a declared s_meta may lie from the rule's before the report says it is no
-#: longer the rule's: the declared values are written to 6 significant digits
-RULE_AGREEMENT = 1e-4
-
-
 def rule_lines(info: dict) -> list[str]:
     """One muscle set's scaling rule as this run found it: the reference's terms, the rule's
     s_meta, and the one the simulations used (declared, or the rule's where none is)."""
+    from model.cost_scaling import is_the_rules
     rule, used, declared = info["s_meta"], info.get("used_s_meta"), info.get("declared_s_meta")
     L = [f"- `{info.get('muscles', 'study')}`: reference {info['note']}, {info['fibres']}, min-activation, "
          f"seed {info['seed']}: M = {_fmt(info['meta_term'], 7)} W/(kg m), A = {_fmt(info['act_term'], 7)}; "
          f"the rule gives s_meta = {_fmt(rule, 6)} kg m/W."]
     if declared is None:
         L.append(f"  The set declares no s_meta: its simulations used the rule's, {_fmt(used, 6)}.")
-    elif abs(declared / rule - 1.0) <= RULE_AGREEMENT:
+    elif is_the_rules(declared, rule):
         L.append(f"  Its simulations used the declared s_meta = {_fmt(declared, 6)} (model.defaults), "
                  "the rule's value.")
     else:

@@ -41,7 +41,8 @@ from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.study.batch import Job, run_batch, study_jobs
 from pipelines.study.findings import recruitment_order
 from pipelines.study.statistics import slow_fast_ratio
-from pipelines.study.run import reference_job, reference_trial, rule_from_row
+from pipelines.study.run import reference_job, rule_from_row
+from pipelines.study.simulate import reference_trial
 
 #: w_meta values (w_act = 1 - w_meta): from equal weights (0.5) up to 0.99, dense near 1,
 #: where the study's constraint (metabolic share > 0.7 in every simulation) is met
@@ -246,9 +247,9 @@ def run_factor(factor: str, processed: Path, cache: Path, inputs_root: Path, exe
         row_of = dict(zip(distinct, rows))  # run_batch keeps the jobs' order
         for p in pts:
             declared = p.settings.resolved()
-            if (p.is_default or p.factor == "w_meta") and declared.cost_constants.s_meta is not None:
-                refs[p.key] = declared  # the study's s_meta: the default is the study's own run
-            else:  # the muscles' metabolic term changed (or no s_meta is declared): the rule again
+            if p.factor == "w_meta" and declared.cost_constants.s_meta is not None:
+                refs[p.key] = declared  # one factor at a time: the declared s_meta, this w_meta
+            else:  # the rule again (the declared s_meta where it gives that)
                 refs[p.key] = rule_from_row(p.settings, row_of[_reference_settings(p)], note)[0]
     t_refs = time.perf_counter() - t0 - t_inputs
     tables, stats = [], {"solved": 0, "cached": 0}

@@ -22,6 +22,7 @@ from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, 
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.study.batch import Job, merge_batch_stats, run_batch, study_jobs
 from pipelines.runtime.executor import SchedulerUnreachable, add_scheduler_option, executor_note, make_executor
+from pipelines.study.simulate import reference_trial
 from pipelines.study.statistics import simulations_table
 
 
@@ -53,31 +54,6 @@ def select(jobs: list[Job], only: list[str] | None) -> list[Job]:
     return [j for j in jobs if all(_fields(j)[k] in v for k, v in wanted.items())]
 
 
-def reference_trial(processed: Path) -> tuple[str, str]:
-    """The trial of the scaling rule's reference simulation (model.defaults.REFERENCE_SIMULATION)
-    and why it is that one: C01's 60rpm_13Nm when present, otherwise the first slow-fast pedalling
-    trial at the lowest cadence (then lowest torque, then name). Raises if there is no pedalling
-    trial at all."""
-    import json
-    cyclist, condition, _ = REFERENCE_SIMULATION
-    wanted = f"{cyclist}_{condition}"
-    if (processed / cyclist / f"{wanted}.csv").is_file():
-        return wanted, f"{wanted}, the project's reference simulation (model.defaults.REFERENCE_SIMULATION)"
-    found = []
-    for meta_file in sorted(processed.glob("*/*.json")):
-        if not meta_file.with_suffix(".csv").is_file():
-            continue
-        meta = json.loads(meta_file.read_text())
-        if meta.get("task") == "pedalling":
-            found.append((float(meta.get("cadence_rpm", 0.0)), float(meta.get("torque_nm", 0.0)), meta_file.stem))
-    if not found:
-        raise ValueError(f"{processed}: no processed pedalling trial, so the scaling rule has no "
-                         "reference simulation; process at least one pedalling trial")
-    cadence, _, trial = min(found)
-    return trial, (f"{trial} ({wanted} is not among the processed trials: the first pedalling trial at "
-                   f"the lowest cadence, {cadence:g} rpm)")
-
-
 def reference_job(trial: str, settings: ModelSettings, seed: int = 0) -> Job:
     """The rule's reference simulation: `trial`, slow-fast, min-activation, with `settings` (only
     their curves and peak efficiencies matter: they fix the metabolic term at that optimum)."""
@@ -89,11 +65,12 @@ def reference_job(trial: str, settings: ModelSettings, seed: int = 0) -> Job:
 
 
 def rule_from_row(settings: ModelSettings, row: dict, note: str = "") -> tuple[ModelSettings, dict]:
-    """The settings with the scaling rule's s_meta from the reference's result `row` (a
-    run_batch row; s_act and the weights the settings' own), and what the report says about it:
+    """The settings by the scaling rule from the reference's result `row` (a run_batch row; s_act
+    and the weights the settings' own): their own where they declare the rule's s_meta
+    (model.cost_scaling.is_the_rules), else with the rule's; and what the report says about it:
     the rule's s_meta and the one the settings declare ("declared_s_meta", None if none).
     Raises if the reference did not solve."""
-    from model.cost_scaling import scaled_settings
+    from model.cost_scaling import is_the_rules, scaled_settings
     if row.get("status") != "optimal":
         raise RuntimeError(f"the scaling rule's reference simulation {row.get('sim_id')} did not solve "
                            f"({row.get('status')}: {row.get('message')}); s_meta cannot be set without it")
@@ -104,7 +81,8 @@ def rule_from_row(settings: ModelSettings, row: dict, note: str = "") -> tuple[M
             "s_meta": c.s_meta, "s_act": c.s_act, "w_meta": c.w_meta, "w_act": c.w_act,
             "declared_s_meta": settings.resolved().cost_constants.s_meta, "muscles": settings.muscles.name,
             "cache_key": row.get("cache_key")}
-    return derived, info
+    declared = settings.resolved()
+    return (declared if is_the_rules(info["declared_s_meta"], c.s_meta) else derived), info
 
 
 def scaled_settings_of(processed: Path, cache: Path, settings: list[ModelSettings],

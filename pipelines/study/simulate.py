@@ -16,7 +16,8 @@ from pathlib import Path
 
 from dataclasses import replace
 
-from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, STUDY_MUSCLES, ModelSettings, muscle_set
+from model.defaults import (DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, STUDY_MUSCLES, ModelSettings,
+                            muscle_set)
 from model.muscle_sets import MuscleSetError
 from model.ocp import build_model, set_fibres, set_trial
 from model.results import Result, solve
@@ -65,6 +66,30 @@ def load_inputs(processed: Path, trial: str):
     return tr, model
 
 
+def reference_trial(processed: Path) -> tuple[str, str]:
+    """The trial of the scaling rule's reference simulation (model.defaults.REFERENCE_SIMULATION)
+    and why it is that one: C01's 60rpm_13Nm when present, otherwise the first slow-fast pedalling
+    trial at the lowest cadence (then lowest torque, then name). Raises if there is no pedalling
+    trial at all."""
+    cyclist, condition, _ = REFERENCE_SIMULATION
+    wanted = f"{cyclist}_{condition}"
+    if (processed / cyclist / f"{wanted}.csv").is_file():
+        return wanted, f"{wanted}, the project's reference simulation (model.defaults.REFERENCE_SIMULATION)"
+    found = []
+    for meta_file in sorted(processed.glob("*/*.json")):
+        if not meta_file.with_suffix(".csv").is_file():
+            continue
+        meta = json.loads(meta_file.read_text())
+        if meta.get("task") == "pedalling":
+            found.append((float(meta.get("cadence_rpm", 0.0)), float(meta.get("torque_nm", 0.0)), meta_file.stem))
+    if not found:
+        raise ValueError(f"{processed}: no processed pedalling trial, so the scaling rule has no "
+                         "reference simulation; process at least one pedalling trial")
+    cadence, _, trial = min(found)
+    return trial, (f"{trial} ({wanted} is not among the processed trials: the first pedalling trial at "
+                   f"the lowest cadence, {cadence:g} rpm)")
+
+
 def simulate(processed: Path, trial: str, fibres: str, cost: str, seed: int = 0,
              options: dict | None = None, route: str | None = None,
              ankle_support: str | None = None,
@@ -86,6 +111,22 @@ def simulate(processed: Path, trial: str, fibres: str, cost: str, seed: int = 0,
     result.timings |= {"model_s": t1 - t0, **m.trial_timings}
     add_ankle_support(result, m)
     return result
+
+
+def by_the_scaling_rule(processed: Path, settings: ModelSettings, seed: int = 0) -> ModelSettings:
+    """`settings` with s_meta by the scaling rule (model/cost_scaling.py), for a muscle set that
+    declares none: its reference simulation (`reference_trial`) solved here under min-activation,
+    as the reproduction does for such a set; says what it found."""
+    from model.cost_scaling import scaled_settings
+    trial, note = reference_trial(processed)
+    ref = simulate(processed, trial, REFERENCE_SIMULATION[2], "act", seed, settings=settings)
+    if not ref.ok:
+        raise RuntimeError(f"the scaling rule's reference simulation ({note}) did not solve: {ref.message}; "
+                           f"declare s_meta for the muscle set {settings.muscles.name!r}")
+    derived = scaled_settings(settings, ref.terms)
+    print(f"muscle set {settings.muscles.name!r} declares no s_meta: the scaling rule gives "
+          f"{derived.cost_constants.s_meta:.6g} kg m/W from {note} (declare it in the set to fix it)")
+    return derived
 
 
 def add_ankle_support(result: Result, m) -> None:
@@ -133,6 +174,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         settings = replace(DEFAULT_SETTINGS, muscles=muscle_set(args.muscles))
+        if args.cost != "act" and settings.resolved().cost_constants.s_meta is None:
+            try:
+                settings = by_the_scaling_rule(args.processed, settings, args.seed)
+            except (ValueError, RuntimeError) as exc:  # no pedalling trial, or the reference failed
+                raise MuscleSetError(str(exc)) from exc
         result = simulate(args.processed, args.trial, args.fibres, args.cost, args.seed,
                           {"max_iter": args.max_iter} if args.max_iter else None, args.solver_route,
                           settings=settings)
