@@ -79,8 +79,11 @@ CONNECT_TIMEOUT_S = 30
 #: seconds between looks at the cluster's size while waiting for a task (a cluster that grows
 #: gets more tasks at once)
 POLL_S = 1.0
-#: seconds a LocalCluster gets to close (beyond that its worker processes are killed)
+#: seconds a LocalCluster's workers get to stop (beyond that their processes are killed)
 CLOSE_TIMEOUT_S = 2.0
+#: seconds the nannies of a LocalCluster, and then the rest of it (its scheduler, in this
+#: process), get to close: a bound against a hang only
+CLOSE_CLUSTER_TIMEOUT_S = 30.0
 
 
 def _call(fn: Callable[..., Any], args: tuple) -> tuple[bool, Any]:
@@ -252,10 +255,24 @@ class DaskExecutor:
 
 
 def _close_local_cluster(cluster) -> None:
-    """Close a LocalCluster within CLOSE_TIMEOUT_S: its workers are asked to stop, and those
-    still running a task (a solve cannot be interrupted in its thread) are killed."""
+    """Close a LocalCluster: its workers are asked to stop, and those still running a task after
+    CLOSE_TIMEOUT_S (a solve cannot be interrupted in its thread) are killed.
+
+    The nannies are closed first, each killing its worker after CLOSE_TIMEOUT_S, and only then
+    the cluster, which has nothing left to wait for. A cluster's own close cut short by a timeout
+    (a worker still busy) would stay "closing", and distributed's exit hook then waits 10 s for it
+    before the process can end."""
+    import asyncio
+
+    async def close_nannies(nannies):
+        # Nanny.close kills its worker after 0.8 of its timeout
+        await asyncio.gather(*(n.close(timeout=CLOSE_TIMEOUT_S / 0.8) for n in nannies),
+                             return_exceptions=True)
+
     try:
-        cluster.close(timeout=CLOSE_TIMEOUT_S)
+        cluster.sync(close_nannies, list(getattr(cluster, "workers", {}).values()),
+                     callback_timeout=CLOSE_CLUSTER_TIMEOUT_S)
+        cluster.close(timeout=CLOSE_CLUSTER_TIMEOUT_S)
     except Exception:  # noqa: BLE001 - e.g. a timeout: kill what is left below
         pass
     for nanny in list(getattr(cluster, "workers", {}).values()):
