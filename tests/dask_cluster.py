@@ -30,7 +30,7 @@ def _stop(proc: subprocess.Popen) -> None:
                 os.killpg(proc.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
-            proc.wait(5)
+            proc.wait(120)  # killed: a bound against a hang only
 
 
 @pytest.fixture
@@ -54,8 +54,10 @@ def cluster(tmp_path):
              "--no-dashboard", "--local-directory", str(tmp_path / "worker")],
             env=env, cwd=REPO, stdout=log, stderr=log, start_new_session=True))
         from distributed import Client
-        with Client(address, timeout=30, set_as_default=False) as c:
-            c.wait_for_workers(1, timeout=60)
+        # bounds against a hang only: two fresh interpreters importing distributed start slowly
+        # on a busy machine
+        with Client(address, timeout=120, set_as_default=False) as c:
+            c.wait_for_workers(1, timeout=120)
         yield address, procs[1]
     finally:
         for p in reversed(procs):

@@ -33,15 +33,37 @@ def run_job_noting_environment(job, processed, key):
 
 
 # --- two runs racing to write one key (test_two_runs_writing_one_key_leave_a_whole_pair) ---------
+# The runs follow each other by files, not by time: the second starts once the first has a
+# temporary file in the cache (it is writing, under the write lock), and the first keeps its files
+# temporary until the second's job has started ($RACE_SECOND_SOLVING), i.e. until the second has
+# looked for stale files and found the key missing. With a fixed hold instead, a second run slower
+# to start than the hold (a busy machine) found the first's result already there and solved nothing.
+
+#: seconds either run waits for the other at most (a bound against a hang only: the other run
+#: may be slow to start on a busy machine; if it never comes, the test fails on what it finds)
+RACE_WAIT_S = 120
+
+
+def _wait_for(done, what: str) -> None:
+    deadline = time.monotonic() + RACE_WAIT_S
+    while not done():
+        if time.monotonic() > deadline:
+            print(f"waited {RACE_WAIT_S} s for {what}", file=sys.stderr, flush=True)
+            return
+        time.sleep(0.005)
+
 
 def constructed_job(job, processed, key):
     """A stand-in for run_job: a constructed 'optimal' result whose series and metadata both
     name the run that made it ($RACE_WRITER), so that a JSON from one run beside the CSV of
-    another shows. No solve: the race is about writing."""
+    another shows. No solve: the race is about writing. In the second run, it first says that
+    run is solving the key ($RACE_SECOND_SOLVING)."""
     import pandas as pd
 
     from model.results import Result
     writer = os.environ["RACE_WRITER"]
+    if writer == "second":
+        Path(os.environ["RACE_SECOND_SOLVING"]).touch()
     series = pd.DataFrame({"time_s": [0.0, 0.5, 1.0], "writer": [writer] * 3})
     result = Result(status="optimal", message="constructed", iterations=1, seed=job.seed, objective=1.0,
                     terms={}, shares={}, timings={}, series=series)
@@ -63,30 +85,29 @@ class InlineExecutor:
             yield Outcome(key, value=fn(*args))
 
 
-def _slow_write_atomic(target, write):
-    """pipelines.runtime.atomic.write_atomic, holding its temporary file for RACE_HOLD_S seconds: long
-    enough for the other run to start, look for stale files and try to write the same key."""
+def _write_atomic_once_the_second_solves(target, write):
+    """pipelines.runtime.atomic.write_atomic, keeping its temporary file until the second run is
+    solving the key (the first run's writes; the second's go straight through)."""
     from pipelines.runtime.atomic import write_atomic
+    gate = Path(os.environ["RACE_SECOND_SOLVING"])
 
-    def slow(p):
+    def held(p):
         write(p)
-        time.sleep(float(os.environ.get("RACE_HOLD_S", "0.5")))
-    return write_atomic(target, slow)
+        _wait_for(gate.exists, "the second run to solve the key")
+    return write_atomic(target, held)
 
 
-def race_main(processed: str, cache: str, wait_for_tmp: bool) -> None:
-    """One run of run_batch on `cache` with one constructed job; prints its rows as JSON. With
-    `wait_for_tmp`, starts once the other run is writing (a temporary file is in the cache)."""
+def race_main(processed: str, cache: str, second: bool) -> None:
+    """One run of run_batch on `cache` with one constructed job; prints its rows as JSON. The
+    `second` run starts once the other run is writing (a temporary file is in the cache)."""
     import pipelines.study.batch as batch
     import pipelines.study.simulate as simulate
     from pipelines.study.batch import Job, run_batch
     cache = Path(cache)
-    if wait_for_tmp:
-        deadline = time.monotonic() + 60
-        while not list(cache.glob(".*.tmp*")) and time.monotonic() < deadline:
-            time.sleep(0.005)
+    if second:
+        _wait_for(lambda: list(cache.glob(".*.tmp*")), "the first run to write")
     batch.run_job = constructed_job
-    simulate.write_atomic = _slow_write_atomic
+    simulate.write_atomic = _write_atomic_once_the_second_solves
     job = Job("race", "isometric", "C01_isometric", "slow-fast", "act")
     rows, stats = run_batch(Path(processed), cache, [job], workers=1, progress=False,
                             executor=InlineExecutor())

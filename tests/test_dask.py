@@ -21,6 +21,7 @@ from pipelines.runtime.executor import DaskExecutor
 from pipelines.study.run import select
 
 from dask_cluster import _free_port, cluster  # noqa: F401 - cluster is a fixture
+from dask_tasks import RACE_WAIT_S
 
 REPO = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
@@ -130,7 +131,7 @@ def test_the_same_batch_on_an_existing_cluster_through_scheduler(lab, by_process
     assert {r["worker_pid"] for r in rows.values()} <= _children(worker.pid)
     assert worker.poll() is None
     from distributed import Client
-    with Client(address, timeout=10, set_as_default=False) as c:
+    with Client(address, timeout=120, set_as_default=False) as c:  # a bound against a hang only
         assert len(c.nthreads()) == 1
 
 
@@ -142,7 +143,7 @@ def test_dead_workers_and_errors_on_a_local_cluster(tmp_path):
         for o in ex.run(square_or_die, tasks):
             assert o.key not in out  # one outcome per task
             out[o.key] = o
-        assert ex.startup_s is not None and ex.startup_s < 30
+        assert isinstance(ex.startup_s, float)  # how long it took is the benchmark's business, not a test's
     assert set(out) == set(tasks)
     for x in (1, 2, 3, 4):
         assert out[f"t{x}"].value == x * x and out[f"t{x}"].attempts == 1 and out[f"t{x}"].returned
@@ -168,10 +169,17 @@ def test_an_existing_cluster_retries_a_dead_worker_and_stays_up(cluster, tmp_pat
 def test_two_runs_writing_one_key_leave_a_whole_pair(lab, tmp_path):
     """Two processes run the same (constructed) job on one cache folder at once; the second
     starts while the first is writing. Neither fails, neither removes the other's files, the
-    key is written once, and a reader never sees one run's JSON beside the other's series."""
+    key is written once, and a reader never sees one run's JSON beside the other's series.
+
+    The runs follow each other by files, not by time (tests/dask_tasks.py): the second starts
+    once the first's temporary file is in the cache, and the first keeps its files temporary
+    until the second has looked at the cache and decided to solve the key (its job has started),
+    so the second always finds the key missing and always sees the first run's temporary file,
+    however slow the machine."""
     cache = tmp_path / "cache"
     cache.mkdir()
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), str(TESTS)]), RACE_HOLD_S="0.5")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), str(TESTS)]),
+               RACE_SECOND_SOLVING=str(tmp_path / "second-is-solving"))
     cmd = [sys.executable, str(TESTS / "dask_tasks.py"), str(lab / "processed"), str(cache)]
     seen, torn, stop = [], [], threading.Event()
 
@@ -179,7 +187,8 @@ def test_two_runs_writing_one_key_leave_a_whole_pair(lab, tmp_path):
 
     def read():
         try:
-            while not stop.is_set():
+            while True:
+                last = stop.is_set()   # one more look once both runs have ended: the result is there
                 for f in cache.glob("*.json"):
                     if f.name.startswith("."):  # a writer's temporary file (pathlib's * matches it)
                         continue
@@ -188,6 +197,8 @@ def test_two_runs_writing_one_key_leave_a_whole_pair(lab, tmp_path):
                     seen.append(meta["writer"])
                     if set(series.writer) != {meta["writer"]}:
                         torn.append((meta["writer"], set(series.writer)))
+                if last:
+                    break
                 time.sleep(0.002)
         except Exception as exc:  # noqa: BLE001 - a half-read file: what this test is for
             failures.append(f"{type(exc).__name__}: {exc}")
@@ -199,11 +210,12 @@ def test_two_runs_writing_one_key_leave_a_whole_pair(lab, tmp_path):
     second = subprocess.Popen(cmd + ["second"], env=dict(env, RACE_WRITER="second"), stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
     try:
-        out1, err1 = first.communicate(timeout=120)
-        out2, err2 = second.communicate(timeout=120)
+        # bounds against a hang only: each run waits for the other at most dask_tasks.RACE_WAIT_S
+        out1, err1 = first.communicate(timeout=3 * RACE_WAIT_S)
+        out2, err2 = second.communicate(timeout=3 * RACE_WAIT_S)
     finally:
         stop.set()
-        reader.join(5)
+        reader.join(RACE_WAIT_S)
         for p in (first, second):
             if p.poll() is None:
                 p.kill()
@@ -215,7 +227,7 @@ def test_two_runs_writing_one_key_leave_a_whole_pair(lab, tmp_path):
     assert r1["rows"][0]["writer"] == r2["rows"][0]["writer"] == "first"
     (json_file,) = cache.glob("*.json")
     assert set(pd.read_csv(json_file.with_suffix(".csv")).writer) == {"first"}
-    assert not failures, failures
+    assert not reader.is_alive() and not failures, failures
     assert seen and not torn, torn
     assert not list(cache.glob(".*"))             # no temporary file left behind
 
