@@ -5,10 +5,14 @@ route (`setup`: for the compiled route, the conversion to CasADi and Ipopt's sol
 the solver another process saved), then several trials are simulated in it, each as `parameter
 update` (the trial's Params and a random initial guess), `solve` (Ipopt) and `results` (time
 series and cost terms). The median over those simulations of update + solve + results is the
-stage `warm_total`. Writes paper/results/bench_simulation.csv (task, stage, seconds,
-ipopt_iterations; per-simulation stages are medians, with their iteration counts) and prints the
-machine's load, since on a shared machine every time is inflated by it. Needs processed trials
-(python -m pipelines.processing).
+stage `warm_total`. Then (unless `--no-ctrl-c`) the task `batch`, stage `ctrl_c_to_exit`: the
+seconds from Ctrl-C (SIGINT to the process group) to the exit of a batch on a Dask LocalCluster
+whose first result is cached and whose second solve is under way (bench/interrupted_batch.py, the
+program tests/test_batch.py interrupts to check what it leaves; about 8 s here with its start-up).
+Writes paper/results/bench_simulation.csv (task, stage, seconds, ipopt_iterations; per-simulation
+stages are medians, with their iteration counts) and prints the machine's load, since on a
+shared machine every time is inflated by it. Needs processed trials (python -m
+pipelines.processing).
 """
 from __future__ import annotations
 
@@ -82,12 +86,31 @@ def bench(processed: Path, task: str, trials: list[str], repeats: int, route: st
             {"task": task, "stage": "warm_total", "seconds": med("total"), "ipopt_iterations": it}]
 
 
+def ctrl_c_to_exit(processed: Path) -> list[dict]:
+    """The row `ctrl_c_to_exit`: one interrupted batch (bench/interrupted_batch.py)."""
+    import tempfile
+    from bench.interrupted_batch import interrupt_a_batch, trials
+    missing = [t for t in trials() if not (processed / t.split("_")[0] / f"{t}.csv").is_file()]
+    if missing:
+        raise FileNotFoundError(f"{processed}: no trials {missing}; run python -m pipelines.processing")
+    with tempfile.TemporaryDirectory(prefix="bench-ctrl-c-") as d:
+        r = interrupt_a_batch(processed, Path(d) / "cache", Path(d) / "marks")
+    if r.seconds is None or r.returncode != 130 or r.workers_left:
+        raise RuntimeError(f"the interrupted batch did not stop as it should (exit status {r.returncode}, "
+                           f"workers left {r.workers_left}): {r.err}")
+    print(f"batch: Ctrl-C with one result cached and the second solve under way; exited "
+          f"{r.seconds:.2f} s after the signal")
+    return [{"task": "batch", "stage": "ctrl_c_to_exit", "seconds": r.seconds, "ipopt_iterations": ""}]
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--processed", type=Path, default=Path("data/processed"))
     ap.add_argument("--out", type=Path, default=Path("paper/results/bench_simulation.csv"))
     ap.add_argument("--repeats", type=int, default=5, help="simulations per task")
     ap.add_argument("--solver-route", choices=["compiled", "reference"], default=None)
+    ap.add_argument("--no-ctrl-c", dest="ctrl_c", action="store_false",
+                    help="leave out the row ctrl_c_to_exit (an interrupted batch, about 8 s here)")
     ap.add_argument("--if-stale", action="store_true",
                     help="do nothing if --out was written by this code from these trials (a cached rerun)")
     return ap
@@ -116,6 +139,8 @@ def main(argv=None) -> int:
     rows = []
     for task, trials, muscles in TASKS:
         rows += bench(args.processed, task, TRIALS[trials], args.repeats, args.solver_route, muscles)
+    if args.ctrl_c:
+        rows += ctrl_c_to_exit(args.processed)
     df = pd.DataFrame(rows)
     print(df.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
     write_atomic(args.out, lambda p: df.to_csv(p, index=False, float_format="%.4f"))
@@ -125,14 +150,21 @@ def main(argv=None) -> int:
 
 
 def inputs_key(args) -> str:
-    """SHA-256 of model/'s source, this file, the options and the benchmarked trials' files."""
+    """SHA-256 of model/'s source, this file, the options and the benchmarked trials' files; with
+    the Ctrl-C row, also the interrupted batch's program, the batch and its executor
+    (pipelines/study/batch.py, simulate.py, pipelines/runtime/) and its trials."""
     import hashlib
     root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256(repr((args.repeats, args.solver_route)).encode())
+    h = hashlib.sha256(repr((args.repeats, args.solver_route, args.ctrl_c)).encode())
     files = sorted((root / "model").rglob("*.py")) + sorted((root / "model" / "data").glob("*.json"))
     files += [Path(__file__).resolve()]
-    files += [args.processed / t.split("_")[0] / f"{t}.{ext}" for ts in TRIALS.values() for t in ts
-              for ext in ("csv", "json")]
+    trials = [t for ts in TRIALS.values() for t in ts]
+    if args.ctrl_c:
+        from bench.interrupted_batch import trials as batch_trials
+        files += [root / "bench" / "interrupted_batch.py", root / "pipelines" / "study" / "batch.py",
+                  root / "pipelines" / "study" / "simulate.py", *sorted((root / "pipelines" / "runtime").glob("*.py"))]
+        trials += batch_trials()
+    files += [args.processed / t.split("_")[0] / f"{t}.{ext}" for t in trials for ext in ("csv", "json")]
     for f in files:
         if f.is_file():
             h.update(f.name.encode())

@@ -77,7 +77,7 @@ M = [
  ("cache-key-written-twice", "pipelines/study/batch.py", '            if not (cache / f"{key}.json").is_file():\n', "            if True:\n",
      ["tests/test_dask.py::test_two_runs_writing_one_key_leave_a_whole_pair"]),
  ("dask-workers-get-ctrl-c", "pipelines/runtime/dask_worker.py", "            os.setpgrp()\n            signal.signal(signal.SIGINT, signal.SIG_IGN)\n", "            pass\n",
-     ["tests/test_batch.py::test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves[dask]"]),
+     ["tests/test_batch.py::test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves"]),
  ("dask-crash-not-retried", "pipelines/runtime/executor.py", "            if attempts <= self.crash_retries:\n                return None\n            return Outcome(key, crashed=f\"the Dask", "            return Outcome(key, crashed=f\"the Dask",
      ["tests/test_dask.py::test_dead_workers_and_errors_on_a_local_cluster"]),
 ]

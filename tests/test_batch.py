@@ -169,94 +169,46 @@ def test_stale_crash_and_temporary_files_are_cleaned(lab, tmp_path):
     assert not list(cache.glob("*.crash.txt")) and not list(cache.glob(".*"))
 
 
-INTERRUPT_SCRIPT = r'''
-import os, sys
-from pathlib import Path
-import pipelines.study.batch as batch
-from pipelines.study.batch import Job, run_batch
-
-
-def job_with_pid(job, processed, key):
-    from pipelines.study.batch import run_job
-    (Path(os.environ["PIDS_DIR"]) / f"{os.getpid()}").touch()
-    return run_job(job, processed, key)
-
-
-if __name__ == "__main__":  # workers import this file (fresh processes): run the batch once
-    import signal
-    # as a program started from a terminal: a test run started in the background by a
-    # non-interactive shell inherits SIGINT ignored, and Python then never raises KeyboardInterrupt
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    processed, cache, pids = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
-    scheduler = None if sys.argv[4] == "dask" else sys.argv[4]
-    os.environ["PIDS_DIR"] = str(pids)
-    batch.run_job = job_with_pid
-    jobs = [Job(f"j{i}", "pedalling", t, f, c) for i, (t, f, c) in enumerate(
-        [("C01_60rpm_13Nm", "slow-fast", "act"), ("C01_100rpm_13Nm", "slow-fast", "act"),
-         ("C01_140rpm_13Nm", "slow-fast", "act"), ("C01_80rpm_14Nm", "slow-fast", "act"),
-         ("C02_60rpm_13Nm", "slow-fast", "act"), ("C03_60rpm_13Nm", "slow-fast", "act")])]
-    try:
-        run_batch(processed, cache, jobs, workers=1, progress=False, scheduler=scheduler)
-    except KeyboardInterrupt:
-        print("interrupted", flush=True)
-        sys.exit(130)
-    print("finished", flush=True)
-'''
-
-
-@pytest.mark.parametrize("executor", ["dask"])
-def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp_path, executor):
-    import os
-    import signal
-    import subprocess
+def _interrupted_batch():
+    """bench/interrupted_batch.py, the program the benchmark's ctrl_c_to_exit row times."""
+    import importlib.util
     import sys
-    import time
     from pathlib import Path
-    cache, pids = tmp_path / "cache", tmp_path / "pids"
-    pids.mkdir()
-    script = tmp_path / "interrupt.py"
-    script.write_text(INTERRUPT_SCRIPT)
-    # the reference route (about a second a solve) so that a solve is under way at the signal;
-    # the compiled route solves these in a tenth of a second
-    env = dict(os.environ, PYTHONPATH=str(Path(batch.__file__).resolve().parents[1]),
-               OCP_SOLVER_ROUTE="reference")
-    p = subprocess.Popen([sys.executable, str(script), str(lab / "processed"), str(cache), str(pids), executor],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                         start_new_session=True)
-    try:
-        deadline = time.monotonic() + 300
-        # wait for the first finished solve and for the second to be under way
-        def results():  # whole results only (pathlib's * also matches a writer's hidden temporary file)
-            return [f for f in cache.glob("*.json") if not f.name.startswith(".")]
-        while not results() and time.monotonic() < deadline and p.poll() is None:
-            time.sleep(0.1)
-        assert p.poll() is None, p.communicate()
-        time.sleep(1.0)
-        finished_before = {f.name for f in results()}
-        t0 = time.monotonic()
-        os.killpg(p.pid, signal.SIGINT)  # as Ctrl-C in a terminal: to the whole foreground group
-        out, err = p.communicate(timeout=10)
-        stopped_in = time.monotonic() - t0
-    finally:
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 130 and "interrupted" in out, (out, err)
-    assert stopped_in < 3.0, stopped_in
-    cached = results()
-    assert {f.name for f in cached} == finished_before       # nothing of the interrupted solve
-    assert 1 <= len(cached) < 6                              # queued solves did not run
+    path = Path(__file__).resolve().parents[1] / "bench" / "interrupted_batch.py"
+    spec = importlib.util.spec_from_file_location("interrupted_batch", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp_path):
+    """Ctrl-C while the first result is cached and the second solve is under way (a real solve on
+    the reference route, held by its job until its worker is killed, so the outcome does not
+    depend on how fast the machine is): what the run leaves, not how fast it goes. The time from
+    the signal to the exit is a row of the benchmark (ctrl_c_to_exit, bench/simulation.py); the
+    run's waits are bounded (interrupted_batch.READY_TIMEOUT_S, EXIT_TIMEOUT_S) only so that a
+    hang fails the test instead of hanging the suite."""
+    ib = _interrupted_batch()
+    cache = tmp_path / "cache"
+    r = ib.interrupt_a_batch(lab / "processed", cache, tmp_path / "marks")
+    assert r.seconds is not None, ("the run did not exit after Ctrl-C", r.returncode, r.out, r.err)
+    assert r.returncode == 130 and "interrupted" in r.out, (r.returncode, r.out, r.err)
+    cached = ib.results(cache)
+    assert {f.name for f in cached} == r.cached_before and len(cached) == 1  # nothing of the interrupted solve
+    assert r.started == {ib.JOBS[0][0], ib.JOBS[1][0]}                    # queued solves did not start
     for f in cached:
-        r = json.loads(f.read_text())
-        assert r["status"] == "optimal" and (cache / f"{f.stem}.csv").is_file()
+        res = json.loads(f.read_text())
+        assert res["sim_id"] == ib.JOBS[0][0] and res["status"] == "optimal"
+        assert (cache / f"{f.stem}.csv").is_file()
     assert not list(cache.glob(".*")) and not list(cache.glob("*.crash.txt"))
-    assert not err.strip(), err                              # no traceback or log flood from the workers
-    for pid in pids.iterdir():                                # no worker left running
-        try:
-            os.kill(int(pid.name), 0)
-            alive = Path(f"/proc/{pid.name}/status").read_text().find("State:\tZ") < 0
-        except ProcessLookupError:
-            alive = False
-        assert not alive, f"worker {pid.name} still running"
+    # no traceback or log flood from the workers; the one note allowed is the resource tracker's,
+    # which removes the semaphore of the killed worker (Pyomo's multiprocessing lock) and says so
+    noise = [ln for ln in r.err.splitlines() if ln.strip() and "resource_tracker" not in ln]
+    assert not noise, r.err
+    assert not r.workers_left, f"workers {r.workers_left} still running"
+    # the Ctrl-C reached only the run (whatever the workers would print then depends on timing)
+    assert not r.workers_signalled, f"workers {r.workers_signalled} got the terminal's Ctrl-C"
 
 
 def _fake_result(status, seed):
