@@ -5,10 +5,14 @@ route (`setup`: for the compiled route, the conversion to CasADi and Ipopt's sol
 the solver another process saved), then several trials are simulated in it, each as `parameter
 update` (the trial's Params and a random initial guess), `solve` (Ipopt) and `results` (time
 series and cost terms). The median over those simulations of update + solve + results is the
-stage `warm_total`. Writes paper/results/bench_simulation.csv (task, stage, seconds,
-ipopt_iterations; per-simulation stages are medians, with their iteration counts) and prints the
-machine's load, since on a shared machine every time is inflated by it. Needs processed trials
-(python -m pipelines.processing).
+stage `warm_total`. Then (unless `--no-ctrl-c`) the task `batch`, stage `ctrl_c_to_exit`: the
+seconds from Ctrl-C (SIGINT to the process group) to the exit of a batch on a Dask LocalCluster
+whose first result is cached and whose second solve is under way (bench/interrupted_batch.py, the
+program tests/test_batch.py interrupts to check what it leaves; about 8 s here with its start-up).
+Writes paper/results/bench_simulation.csv (task, stage, seconds, ipopt_iterations; per-simulation
+stages are medians, with their iteration counts) and prints the machine's load, since on a
+shared machine every time is inflated by it. Needs processed trials (python -m
+pipelines.processing).
 """
 from __future__ import annotations
 
@@ -82,12 +86,31 @@ def bench(processed: Path, task: str, trials: list[str], repeats: int, route: st
             {"task": task, "stage": "warm_total", "seconds": med("total"), "ipopt_iterations": it}]
 
 
+def ctrl_c_to_exit(processed: Path) -> list[dict]:
+    """The row `ctrl_c_to_exit`: one interrupted batch (bench/interrupted_batch.py)."""
+    import tempfile
+    from bench.interrupted_batch import interrupt_a_batch, trials
+    missing = [t for t in trials() if not (processed / t.split("_")[0] / f"{t}.csv").is_file()]
+    if missing:
+        raise FileNotFoundError(f"{processed}: no trials {missing}; run python -m pipelines.processing")
+    with tempfile.TemporaryDirectory(prefix="bench-ctrl-c-") as d:
+        r = interrupt_a_batch(processed, Path(d) / "cache", Path(d) / "marks")
+    if r.seconds is None or r.returncode != 130 or r.workers_left:
+        raise RuntimeError(f"the interrupted batch did not stop as it should (exit status {r.returncode}, "
+                           f"workers left {r.workers_left}): {r.err}")
+    print(f"batch: Ctrl-C with one result cached and the second solve under way; exited "
+          f"{r.seconds:.2f} s after the signal")
+    return [{"task": "batch", "stage": "ctrl_c_to_exit", "seconds": r.seconds, "ipopt_iterations": ""}]
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--processed", type=Path, default=Path("data/processed"))
     ap.add_argument("--out", type=Path, default=Path("paper/results/bench_simulation.csv"))
     ap.add_argument("--repeats", type=int, default=5, help="simulations per task")
     ap.add_argument("--solver-route", choices=["compiled", "reference"], default=None)
+    ap.add_argument("--no-ctrl-c", dest="ctrl_c", action="store_false",
+                    help="leave out the row ctrl_c_to_exit (an interrupted batch, about 8 s here)")
     ap.add_argument("--if-stale", action="store_true",
                     help="do nothing if --out was written by this code from these trials (a cached rerun)")
     return ap
@@ -116,6 +139,8 @@ def main(argv=None) -> int:
     rows = []
     for task, trials, muscles in TASKS:
         rows += bench(args.processed, task, TRIALS[trials], args.repeats, args.solver_route, muscles)
+    if args.ctrl_c:
+        rows += ctrl_c_to_exit(args.processed)
     df = pd.DataFrame(rows)
     print(df.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
     write_atomic(args.out, lambda p: df.to_csv(p, index=False, float_format="%.4f"))
@@ -130,15 +155,23 @@ BENCH_CODE = ("model.ocp", "model.results", "model.solver", "pipelines.study.sim
 
 def inputs_key(args) -> str:
     """SHA-256 of the code the benchmark runs (BENCH_CODE and all it imports, with the data they
-    read), this file, the options and the benchmarked trials' files."""
+    read: model.provenance), this file, the options and the benchmarked trials' files; with the
+    Ctrl-C row, also the interrupted batch's program, the batch and its executor, and its trials."""
     import hashlib
     import json
     from model.provenance import code_digest, file_digests
-    trials = [args.processed / t.split("_")[0] / f"{t}.{ext}" for ts in TRIALS.values() for t in ts
-              for ext in ("csv", "json")]
-    blob = json.dumps({"options": [args.repeats, args.solver_route], "code": code_digest(BENCH_CODE),
-                       "script": file_digests([Path(__file__).resolve()]).popitem()[1],
-                       "trials": sorted(file_digests(trials).values())})
+    here = Path(__file__).resolve()
+    modules, scripts = BENCH_CODE, [here]
+    trials = [t for ts in TRIALS.values() for t in ts]
+    if args.ctrl_c:
+        from bench.interrupted_batch import trials as batch_trials
+        modules += ("pipelines.study.batch",)
+        scripts.append(here.parent / "interrupted_batch.py")
+        trials += batch_trials()
+    files = [args.processed / t.split("_")[0] / f"{t}.{ext}" for t in trials for ext in ("csv", "json")]
+    blob = json.dumps({"options": [args.repeats, args.solver_route, args.ctrl_c], "code": code_digest(modules),
+                       "scripts": sorted(file_digests(scripts).values()),
+                       "trials": sorted(file_digests(files).values())})
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
