@@ -1,7 +1,7 @@
 """Equations of motion of shank and foot+pedal with the thigh's motion prescribed.
 
 Derived with sympy.physics.mechanics (Kane's method) and written out as Python source
-(`model/skeleton_equations.py`, committed; `python -m pipelines.refit.skeleton_equations`
+(`model/skeleton_equations.py`, committed; `python -m pipelines.refit.skeleton_derivation`
 writes it again from `symbolic_equations` after an edit of the derivation) whose functions build Pyomo expressions (or evaluate numbers) through `model.backend`:
 
     M(q) du/dt = f(q, u, tau, thigh motion, gravity, F_ext)
@@ -33,7 +33,7 @@ PARAMS = ("ankle_x", "ankle_y", "ankle_z", "cs_x", "cs_y", "cs_z", "cf_x", "cf_y
           "spindle_x", "spindle_y", "spindle_z", "m_s", "m_f", "Is_x", "Is_y", "Is_z",
           "If_x", "If_y", "If_z")
 #: The derivation's result as Python source. Committed deliberately, so that no run needs sympy
-#: (it costs 1.6 s per process); written only by `python -m pipelines.refit.skeleton_equations`,
+#: (it costs 1.6 s per process); written only by `python -m pipelines.refit.skeleton_derivation`,
 #: never by importing a module; `tests/test_skeleton_cache.py` checks that it equals the derivation.
 GENERATED = Path(__file__).resolve().parent / "skeleton_equations.py"
 
@@ -111,7 +111,7 @@ def generated_source() -> str:
     M, f = symbolic_equations()
     exprs = [M[i, j] for i in range(2) for j in range(2)] + [f[0], f[1]]
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"))
-    lines = ['"""Generated from model/skeleton.py\'s derivation by `python -m pipelines.refit.skeleton_equations`:',
+    lines = ['"""Generated from model/skeleton.py\'s derivation by `python -m pipelines.refit.skeleton_derivation`:',
              'do not edit."""',
              "from model.backend import cos, sin", "",
              f"N_SUBEXPRESSIONS = {len(replacements)}", "", "",
@@ -132,7 +132,7 @@ def derive() -> SkeletonEquations:
         import model.skeleton_equations as gen
     except ImportError as exc:
         raise ImportError(f"{GENERATED} is missing or broken ({exc}): write it with "
-                          "`python -m pipelines.refit.skeleton_equations`") from exc
+                          "`python -m pipelines.refit.skeleton_derivation`") from exc
     return SkeletonEquations(terms=gen.terms, n_subexpressions=gen.N_SUBEXPRESSIONS)
 
 

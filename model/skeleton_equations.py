@@ -1,4 +1,4 @@
-"""Generated from model/skeleton.py's derivation by `python -m pipelines.refit.skeleton_equations`:
+"""Generated from model/skeleton.py's derivation by `python -m pipelines.refit.skeleton_derivation`:
 do not edit."""
 from model.backend import cos, sin
 

@@ -1,5 +1,5 @@
 """The skeleton's equations as committed generated source: equal to the sympy derivation they
-come from (`python -m pipelines.refit.skeleton_equations` writes them), and used without sympy."""
+come from (`python -m pipelines.refit.skeleton_derivation` writes them), and used without sympy."""
 import numpy as np
 
 from model import skeleton

@@ -1,4 +1,4 @@
-"""Write the skeleton's equations of motion again: `python -m pipelines.refit.skeleton_equations`.
+"""Write the skeleton's equations of motion again: `python -m pipelines.refit.skeleton_derivation`.
 
 Derives them with sympy (model.skeleton.symbolic_equations, Kane's method) and writes the Python
 source that the model imports, `model/skeleton_equations.py` (atomically). Run it after an edit
@@ -15,7 +15,7 @@ from pipelines.runtime.atomic import write_text_atomic
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pipelines.refit.skeleton_equations", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m pipelines.refit.skeleton_derivation", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.parse_args(argv)
     text = generated_source()
