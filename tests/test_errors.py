@@ -44,7 +44,7 @@ def test_an_exception_while_reading_the_solution_is_an_error(problem, monkeypatc
 
 
 def test_the_simulate_command_exits_non_zero_on_an_error(virtual_lab, tmp_path, monkeypatch, capsys):
-    from pipelines.study.simulate import main
+    from pipelines.simulate import main
 
     def read_solution(m, cp=None):
         raise KeyError("no such column")

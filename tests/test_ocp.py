@@ -9,7 +9,8 @@ import pytest
 from model.ocp import build_problem, consistent_velocities
 from model.results import solve
 from model.skeleton import generalised_forces, thigh_inputs
-from pipelines.study.simulate import load_inputs, main as simulate_main
+from pipelines.simulate import main as simulate_main
+from pipelines.study.simulate import load_inputs
 
 
 @pytest.fixture(scope="module")

@@ -1,27 +1,21 @@
-"""One simulation: `python -m pipelines.simulate --trial C01_60rpm_13Nm --fibres slow-fast --cost meta`
-(`--muscles triceps-surae`, or a .toml of your own: model/muscle_sets.py).
+"""One simulation: the problem for a processed trial built (in this process's model of its
+structure), solved and written. The batch's workers run `simulate` (pipelines.study.batch.JOB_CODE:
+what this module imports is the code a cached result depends on, so it holds the simulation and
+nothing else); the command `python -m pipelines.simulate` is pipelines/simulate.py.
 
-Builds the optimal-control problem for a processed trial, solves it, and writes
-`<out>/<trial>_<fibres>_<cost>_s<seed>.json` (scalars: status, Ipopt's message and iterations,
-cost terms and shares, timings) and, if it solved, `.csv` (the time series). Files are written
-to a temporary name and renamed; a failed solve writes only its JSON (status "failed"), and the
-command exits 1.
+`write_result` writes `<out>/<stem>.json` (scalars: status, Ipopt's message and iterations, cost
+terms and shares, timings) and, if it solved, `.csv` (the time series), each to a temporary name
+then renamed; a failed solve writes only its JSON (status "failed").
 """
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-from dataclasses import replace
-
-from model.defaults import (DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, STUDY_MUSCLES, ModelSettings,
-                            muscle_set)
-from model.muscle_sets import MuscleSetError
+from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, ModelSettings
 from model.ocp import build_model, set_fibres, set_trial
 from model.results import Result, solve
-from model.solver import SOLVER_ROUTES
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.processing.processed import load_trial
 from pipelines.processing.calibration import SubjectModel
@@ -113,22 +107,6 @@ def simulate(processed: Path, trial: str, fibres: str, cost: str, seed: int = 0,
     return result
 
 
-def by_the_scaling_rule(processed: Path, settings: ModelSettings, seed: int = 0) -> ModelSettings:
-    """`settings` with s_meta by the scaling rule (model/cost_scaling.py), for a muscle set that
-    declares none: its reference simulation (`reference_trial`) solved here under min-activation,
-    as the reproduction does for such a set; says what it found."""
-    from model.cost_scaling import scaled_settings
-    trial, note = reference_trial(processed)
-    ref = simulate(processed, trial, REFERENCE_SIMULATION[2], "act", seed, settings=settings)
-    if not ref.ok:
-        raise RuntimeError(f"the scaling rule's reference simulation ({note}) did not solve: {ref.message}; "
-                           f"declare s_meta for the muscle set {settings.muscles.name!r}")
-    derived = scaled_settings(settings, ref.terms)
-    print(f"muscle set {settings.muscles.name!r} declares no s_meta: the scaling rule gives "
-          f"{derived.cost_constants.s_meta:.6g} kg m/W from {note} (declare it in the set to fix it)")
-    return derived
-
-
 def add_ankle_support(result: Result, m) -> None:
     """The ankle support the problem used and, with a reserve, its share of the net ankle
     torque, int |tau_res| dt / int |tau_mus + tau_res| dt, from the reported series."""
@@ -155,49 +133,3 @@ def add_muscles_option(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--muscles", default="study", metavar="SET",
                     help=f"muscle set: {', '.join(MUSCLE_SETS)} or a .toml file of your own "
                          "(default: study; model/muscle_sets.py)")
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pipelines.simulate", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--trial", required=True, help="processed trial, e.g. C01_60rpm_13Nm or C01_isometric")
-    ap.add_argument("--fibres", default="slow-fast", choices=["slow-fast", "mixed-mixed"])
-    ap.add_argument("--cost", default="meta", choices=["act", "meta"])
-    ap.add_argument("--seed", type=int, default=0, help="seed of the random initial guess")
-    ap.add_argument("--processed", type=Path, default=Path("data/processed"))
-    ap.add_argument("--out", type=Path, default=Path("data/simulations"))
-    add_muscles_option(ap)
-    ap.add_argument("--max-iter", type=int, default=None, help="Ipopt's iteration limit")
-    ap.add_argument("--solver-route", choices=SOLVER_ROUTES, default=None,
-                    help="compiled (CasADi, the default) or reference (cyipopt); "
-                         "OCP_SOLVER_ROUTE sets the default")
-    args = ap.parse_args(argv)
-    try:
-        settings = replace(DEFAULT_SETTINGS, muscles=muscle_set(args.muscles))
-        if args.cost != "act" and settings.resolved().cost_constants.s_meta is None:
-            try:
-                settings = by_the_scaling_rule(args.processed, settings, args.seed)
-            except (ValueError, RuntimeError) as exc:  # no pedalling trial, or the reference failed
-                raise MuscleSetError(str(exc)) from exc
-        result = simulate(args.processed, args.trial, args.fibres, args.cost, args.seed,
-                          {"max_iter": args.max_iter} if args.max_iter else None, args.solver_route,
-                          settings=settings)
-    except (FileNotFoundError, MuscleSetError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    suffix = "" if settings.muscles == STUDY_MUSCLES else f"_{settings.muscles.name}"
-    stem = f"{args.trial}_{args.fibres}_{args.cost}{suffix}_s{args.seed}"
-    path = write_result(result, args.out, stem, {"trial": args.trial, "fibres": args.fibres,
-                                                 "cost": args.cost, "muscles": settings.muscles.name})
-    shares = ", ".join(f"{k} {v:.3f}" for k, v in result.shares.items())
-    print(f"{stem}: {result.status} after {result.iterations} iterations, J = {result.objective:.6g} "
-          f"({shares}); build {result.timings['build_s']:.2f} s, solve {result.timings['solve_s']:.2f} s -> {path}")
-    if result.status == "error":
-        print(f"  error: {result.message}\n{result.traceback}", file=sys.stderr)
-    elif not result.ok:
-        print(f"  Ipopt: {result.message}", file=sys.stderr)
-    return 0 if result.ok else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())
