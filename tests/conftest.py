@@ -132,3 +132,12 @@ def _no_reads_outside_the_repository():
         _OUTSIDE_LOG.unlink()
         pytest.fail(f"opened files outside the repository {REPO}: {paths}; the project's data must "
                     "live in it (reference_data/) or come from a folder the user names")
+
+
+def pytest_collection_modifyitems(items):
+    """Tests that run OpenSim (through the in_opensim fixture) are marked `opensim`, and `slow`
+    too: the interpreter OpenSim needs of its own takes seconds to start."""
+    for item in items:
+        if "in_opensim" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.opensim)
+            item.add_marker(pytest.mark.slow)

@@ -89,6 +89,7 @@ def all_trials(raw: Path) -> list[Path]:
 
 # --- marker units ------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_markers_in_metres_under_a_mm_header(raw, tmp_path):
     for p in all_trials(raw):
         spoil(p, lambda r: setattr(r, "markers", r.markers / 1000))   # written as mm: values in m
@@ -365,6 +366,7 @@ def test_failed_trial_leaves_no_stale_output(raw, tmp_path):
     assert not list((tmp_path / "processed").glob(".*"))
 
 
+@pytest.mark.slow
 def test_command_line_exit_status_and_no_traceback(raw, tmp_path):
     edit_subject(raw, knee_width_mm=None)
     p = subprocess.run([sys.executable, "-m", "pipelines.processing.process", "--raw", str(raw.parent),

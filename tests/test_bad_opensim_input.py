@@ -46,6 +46,7 @@ def _columns(labels, data, names):
     return [labels.index(n) for n in names if n in labels]
 
 
+@pytest.mark.slow
 def test_the_real_recording_passes_every_check(raw, tmp_path):
     rc, report, out = run(raw, tmp_path)
     assert rc == 0 and report["processed"] == ["W01_s01c0101"] and report["warnings"] == []
@@ -53,6 +54,7 @@ def test_the_real_recording_passes_every_check(raw, tmp_path):
     assert meta["checks_overridden"] == [] and meta["warnings"] == []
 
 
+@pytest.mark.slow
 def test_angles_in_radians_under_a_degrees_header(raw, tmp_path, capsys):
     def to_radians(labels, data):
         for i, name in enumerate(labels):
@@ -63,6 +65,7 @@ def test_angles_in_radians_under_a_degrees_header(raw, tmp_path, capsys):
     assert "no angle exceeds pi deg (57.3 times that" in msg
 
 
+@pytest.mark.slow
 def test_knee_sign_opposite_to_opensims(raw, tmp_path, capsys):
     def flip(labels, data):
         data[:, labels.index("knee_angle_r")] *= -1
@@ -70,6 +73,7 @@ def test_knee_sign_opposite_to_opensims(raw, tmp_path, capsys):
     assert_refused(raw, tmp_path, capsys, IK, "the knee flexion runs from -118 to -36 deg", "sign is the opposite of OpenSim's")
 
 
+@pytest.mark.slow
 def test_force_of_the_foot_on_the_pedal(raw, tmp_path, capsys):
     def flip(labels, data):
         data[:, _columns(labels, data, ["forceRightX", "forceRightY", "forceRightZ"])] *= -1
@@ -78,6 +82,7 @@ def test_force_of_the_foot_on_the_pedal(raw, tmp_path, capsys):
                    "the foot's on the pedal")
 
 
+@pytest.mark.slow
 def test_a_pedal_that_carries_no_load(raw, tmp_path, capsys):
     def zero(labels, data):
         data[:, _columns(labels, data, ["forceRightX", "forceRightY", "forceRightZ"])] = 0.0
@@ -85,6 +90,7 @@ def test_a_pedal_that_carries_no_load(raw, tmp_path, capsys):
     assert_refused(raw, tmp_path, capsys, LOADS, "the right pedal's force peaks at 0 N", "carry no load")
 
 
+@pytest.mark.slow
 def test_loads_in_a_lab_frame_with_z_up(raw, tmp_path, capsys):
     def z_up(labels, data):  # (x, y, z) -> (x, -z, y): the same vectors in a frame whose z is up
         for prefix in ("forceRight", "pointRight", "forceLeft", "pointLeft"):
@@ -95,6 +101,7 @@ def test_loads_in_a_lab_frame_with_z_up(raw, tmp_path, capsys):
                    "another frame than the kinematics")
 
 
+@pytest.mark.slow
 def test_left_and_right_legs_exchanged(raw, tmp_path, capsys):
     def swap(labels, data):
         for i, name in enumerate(labels):
@@ -113,6 +120,7 @@ def test_missing_values_in_the_ik(raw, tmp_path, capsys):
                    "fill the gap")
 
 
+@pytest.mark.slow
 def test_an_unusual_joint_range_can_be_allowed(raw, tmp_path, capsys):
     """An ankle beyond the reference model's range is refused unless the user says the data are
     right (--allow joint-range): then processed, the override in the report and the trial's JSON."""
@@ -127,6 +135,7 @@ def test_an_unusual_joint_range_can_be_allowed(raw, tmp_path, capsys):
     assert meta["checks_overridden"] and meta["checks_overridden"][0].startswith("joint-range: ")
 
 
+@pytest.mark.slow
 def test_a_crank_length_that_is_not_the_pedals_circle(raw, tmp_path, capsys):
     """The subject file may give the crank length; the pedal's circle must agree with it."""
     p = raw / "W01" / "W01_subject.json"

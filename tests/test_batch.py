@@ -39,6 +39,7 @@ def test_the_study_has_76_simulations_and_the_sensitivity_study():
         select(jobs, ["C09"])
 
 
+@pytest.mark.slow
 def test_cache_key_changes_with_what_the_result_depends_on(lab, monkeypatch):
     processed = lab / "processed"
     job = Job("x", "pedalling", "C01_60rpm_13Nm", "slow-fast", "meta", 0)
@@ -60,6 +61,7 @@ def test_cache_key_changes_with_what_the_result_depends_on(lab, monkeypatch):
     assert cache_key(other, processed, v) != k
 
 
+@pytest.mark.slow
 def test_second_run_uses_the_cache_and_a_failure_does_not_stop_the_batch(lab, tmp_path):
     processed = tmp_path / "processed"
     import shutil
@@ -88,6 +90,7 @@ def test_second_run_uses_the_cache_and_a_failure_does_not_stop_the_batch(lab, tm
     assert {r["sim_id"]: r["status"] for r in rows2} == {"good": "optimal", "bad": "error"}
 
 
+@pytest.mark.slow
 def test_reduced_reproduction_end_to_end(lab, tmp_path):
     from pipelines.reproduce import main
     out = tmp_path / "paper"
@@ -141,6 +144,7 @@ def _kill_first_try(job, processed, key):
     return run_job(job, processed, key)
 
 
+@pytest.mark.slow
 def test_a_killed_worker_in_the_batch_is_retried_and_its_result_cached(lab, tmp_path, monkeypatch):
     """A real solve whose worker is killed on its first try: solved on the second, cached once."""
     import shutil
@@ -157,6 +161,7 @@ def test_a_killed_worker_in_the_batch_is_retried_and_its_result_cached(lab, tmp_
     assert not list((tmp_path / "cache").glob("*.crash.txt"))
 
 
+@pytest.mark.slow
 def test_stale_crash_and_temporary_files_are_cleaned(lab, tmp_path):
     cache = tmp_path / "cache"
     cache.mkdir()
@@ -182,6 +187,7 @@ def _interrupted_batch():
     return module
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp_path):
     """Ctrl-C while the first result is cached and the second solve is under way (a real solve on
     the reference route, held by its job until its worker is killed, so the outcome does not

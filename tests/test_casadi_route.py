@@ -31,6 +31,7 @@ def private_solver_cache(request, tmp_path, monkeypatch):
     monkeypatch.setattr(R.compile_model, "__defaults__", (None, tmp_path / "compiled"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cost", ["act", "meta"])
 def test_both_routes_reach_the_same_optimum(processed, cost):
     # one compiled model per structure serves all trials; the reference builds one per trial
@@ -49,6 +50,7 @@ def test_both_routes_reach_the_same_optimum(processed, cost):
         assert fast.series.columns.tolist() == ref.series.columns.tolist()
 
 
+@pytest.mark.slow
 def test_a_parameter_update_changes_the_problem(processed):
     a, b = load_inputs(processed, "C01_60rpm_13Nm"), load_inputs(processed, "C03_120rpm_13Nm")
     m = build_model("slow-fast", "meta", nodes=50)
@@ -65,6 +67,7 @@ def test_a_parameter_update_changes_the_problem(processed):
     assert reused.series.time_s.iloc[-1] == pytest.approx(b[0].meta["duration_s"])
 
 
+@pytest.mark.slow
 def test_a_solver_made_by_another_process_is_loaded_and_gives_the_same_optimum(processed, tmp_path):
     from model.casadi_route import compile_model, solve_compiled
     tr, sm = load_inputs(processed, "C01_isometric")
@@ -85,6 +88,7 @@ def test_a_solver_made_by_another_process_is_loaded_and_gives_the_same_optimum(p
     assert same.key == made.key and same.loaded_from_disk
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("route", ["compiled", "reference"])
 def test_an_iteration_limit_fails_the_same_way_on_both_routes(processed, route):
     tr, sm = load_inputs(processed, "C01_isometric")
@@ -107,6 +111,7 @@ def test_an_error_in_the_compiled_route_is_reported_as_in_the_reference_route(pr
     assert "conversion broke" in r.traceback and r.series.empty
 
 
+@pytest.mark.slow
 def test_a_component_added_after_the_first_solve_is_compiled_in(processed):
     import pyomo.environ as pyo
     tr, sm = load_inputs(processed, "C01_isometric")
@@ -141,6 +146,7 @@ def _changed_in_place(m, tr, sm, change, fresh_model):
     return before, reused, fresh
 
 
+@pytest.mark.slow
 def test_new_fibre_types_change_the_problem(processed):
     from model.defaults import FIBRE_COMBINATIONS
     from model.ocp import set_fibres
@@ -152,6 +158,7 @@ def test_new_fibre_types_change_the_problem(processed):
     assert m.fibre_list == FIBRE_COMBINATIONS["mixed-mixed"]
 
 
+@pytest.mark.slow
 def test_new_cost_constants_change_the_problem(processed):
     """s_meta, s_act, w_meta, w_act are Params (model.ocp.add_cost_constants): the scaling rule
     and the w_meta sweep reuse one compiled solver, and each solve reads the values it is given."""
@@ -171,6 +178,7 @@ def test_new_cost_constants_change_the_problem(processed):
     assert len(m._compiled) == 1  # one solver served both
 
 
+@pytest.mark.slow
 def test_the_ankle_reserve_is_switched_on_and_off_in_one_model(processed):
     """"none" and "reserve" share a structure (model.ocp.set_ankle_support): with the reserve
     fixed at zero the problem is the study's (the reference route leaves a fixed variable out),
@@ -204,6 +212,7 @@ def _edit_declaration(m):
         m.tau_mus["ankle", t].set_value(m.tau_mus["ankle", t].expr - PASSIVE_ANKLE_STIFFNESS * m.q["ankle", t])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("route", ["compiled", "reference"])
 def test_an_edited_declaration_is_what_is_reported(processed, route):
     """The series, terms and shares follow an edit of the model's expressions on both routes:
@@ -244,6 +253,7 @@ def test_an_edited_declaration_is_what_is_reported(processed, route):
     assert abs(r.objective - before.objective) > 1e-3 * abs(before.objective)
 
 
+@pytest.mark.slow
 def test_a_users_term_is_reported(processed):
     import pyomo.environ as pyo
 
@@ -277,6 +287,7 @@ def _edits():
             "an edited expression": _edit_declaration, "a fixed variable": fixed}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("edit", list(_edits()))
 def test_no_edit_of_a_built_model_reuses_a_solver_made_for_another_problem(processed, tmp_path, edit):
     """Neither the saved solver of the unedited structure (another process's) nor the one this

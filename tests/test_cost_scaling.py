@@ -114,6 +114,7 @@ def test_a_min_activation_job_does_not_carry_the_eq24_constants(virtual_lab):
     assert settings_for_cost(other, "meta") is other
 
 
+@pytest.mark.slow
 def test_the_defaults_are_the_studys_constants_and_each_named_set_declares_the_rules_s_meta(virtual_lab):
     """A problem built with the defaults is the study's: every muscle set the study runs declares
     the s_meta that the scaling rule gives at its reference simulation (to the 6 digits it is
@@ -132,6 +133,7 @@ def test_the_defaults_are_the_studys_constants_and_each_named_set_declares_the_r
         assert settings.resolved().cost_constants.s_meta == muscles.s_meta
 
 
+@pytest.mark.slow
 def test_build_problem_with_the_defaults_is_the_studys_own_simulation(virtual_lab, tmp_path):
     """The README's `build_problem(...)` with the defaults solves to the objective of the study's
     own simulation of that trial (pipelines.study.run, which the reproduction runs)."""
@@ -164,6 +166,7 @@ def test_a_set_that_declares_no_s_meta_is_refused_by_the_metabolic_cost_with_wha
     assert build_model("slow-fast", "meta", nodes=10, settings=given).s_meta.value == 0.05
 
 
+@pytest.mark.slow
 def test_a_set_without_s_meta_gets_the_rules_before_its_metabolic_simulations(virtual_lab, tmp_path):
     """The reproduction applies the rule in earnest to a set that declares no s_meta: its
     reference first, then the metabolic simulations with the rule's value, reported as such."""

@@ -69,6 +69,7 @@ def _same_results(rows: dict, reference: dict) -> None:
         assert abs(a.to_numpy() - b.to_numpy()).max() < 1e-9, sim_id
 
 
+@pytest.mark.slow
 def test_a_local_cluster_gives_the_results_of_this_process(lab, study_settings, by_processes, tmp_path,
                                                           monkeypatch):
     # the workers import `pipelines` from this checkout
@@ -103,6 +104,7 @@ def _children(pid: int) -> set[int]:
     return kids | {g for k in kids for g in _children(k)}
 
 
+@pytest.mark.slow
 def test_the_same_batch_on_an_existing_cluster_through_scheduler(lab, by_processes, cluster, tmp_path,
                                                                  monkeypatch):
     from dask_tasks import run_job_noting_environment
@@ -131,6 +133,7 @@ def test_the_same_batch_on_an_existing_cluster_through_scheduler(lab, by_process
         assert len(c.nthreads()) == 1
 
 
+@pytest.mark.slow
 def test_dead_workers_and_errors_on_a_local_cluster(tmp_path):
     from dask_tasks import square_or_die
     tasks = {f"t{x}": (x, str(tmp_path)) for x in (1, 13, 2, -1, 3, 7, 4)}
@@ -151,6 +154,7 @@ def test_dead_workers_and_errors_on_a_local_cluster(tmp_path):
     assert "Traceback (most recent call last)" in err and "in square_or_die" in err
 
 
+@pytest.mark.slow
 def test_an_existing_cluster_retries_a_dead_worker_and_stays_up(cluster, tmp_path):
     from dask_tasks import square_or_die
     address, worker = cluster

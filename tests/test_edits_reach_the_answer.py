@@ -82,6 +82,7 @@ def _rerun(project) -> tuple[set[str], str]:
     return {sim for key, sim in after.items() if key not in before}, out
 
 
+@pytest.mark.slow
 def test_a_rerun_re_solves_exactly_the_simulations_an_edit_changes(tmp_path):
     project = tmp_path / "project"
     _copy_project(project)

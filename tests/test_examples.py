@@ -20,6 +20,7 @@ def test_every_example_is_tested():
     assert {p.name for p in EXAMPLES} == set(FIGURES)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("example", EXAMPLES, ids=lambda p: p.stem)
 def test_the_example_runs_and_writes_its_figure(example, virtual_lab, tmp_path):
     if "opensim" in example.name and importlib.util.find_spec("opensim") is None:
@@ -34,6 +35,7 @@ def test_the_example_runs_and_writes_its_figure(example, virtual_lab, tmp_path):
     assert "wrote" in p.stdout
 
 
+@pytest.mark.slow
 def test_the_readmes_python_runs_as_written(virtual_lab, tmp_path):
     """Each ```python block of the README, in a checkout-like folder whose data/processed holds
     the session's virtual cohort (as after `make reproduce`)."""
@@ -47,6 +49,7 @@ def test_the_readmes_python_runs_as_written(virtual_lab, tmp_path):
         assert p.returncode == 0, f"README block {k + 1}:\n{code}\n{p.stderr[-3000:]}"
 
 
+@pytest.mark.slow
 def test_the_readmes_muscle_set_runs_as_written(virtual_lab, tmp_path):
     """The README's TOML muscle set, passed to `python -m pipelines.simulate --muscles`: it
     solves, with the set's units (its soleus split 0.8 / 0.2 of the reference model's F0)."""

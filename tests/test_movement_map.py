@@ -29,6 +29,7 @@ def _digests(folder):
             for p in sorted(folder.rglob("*.c3d"))}
 
 
+@pytest.mark.slow
 def test_zero_settings_record_the_default_cohort_and_a_slope_changes_only_faster_cadences(tmp_path):
     """A phase and slopes of zero are the default lab, to the byte; a range slope leaves the
     reference cadence (60 rpm) as it was and changes every faster condition."""
@@ -43,6 +44,7 @@ def test_zero_settings_record_the_default_cohort_and_a_slope_changes_only_faster
     assert {k.split("_", 1)[1] for k in same} == {"static.c3d", "60rpm_13Nm.c3d", "60rpm_44Nm.c3d"}
 
 
+@pytest.mark.slow
 def test_a_reduced_map_end_to_end(virtual_lab, tmp_path):
     from pipelines.robustness import main
     processed = virtual_lab[0] / "processed"

@@ -87,6 +87,7 @@ def _away_from_lift_off(muscle, coords, names, point) -> bool:
     return abs(point[names.index(p.hinge_coordinate)] - p.hinge_at) > NEAR_LIFT_OFF
 
 
+@pytest.mark.slow
 def test_fit_errors_measured_afresh_against_opensim(in_opensim):
     """The fitted paths against OpenSim's own lengths at 60 fresh random points of the fitted
     range (not the fit's grids; more than a degree from a wrap's lift-off): largest length and
@@ -112,6 +113,7 @@ def test_fit_errors_measured_afresh_against_opensim(in_opensim):
         assert e_len < 2 * rec["max_length_error_m"] + 1e-5 and e_arm < 2 * rec["max_moment_arm_error_m"] + 1e-5
 
 
+@pytest.mark.slow
 def test_against_opensim_directly(in_opensim):
     from pipelines.refit.muscle_paths import MUSCLES, diff_step
     for muscle, (coords, names) in MUSCLES.items():

@@ -56,6 +56,7 @@ def test_solves_to_optimality_with_the_required_shares(processed, trial, cost):
     assert ankle_rmse < 1.0
 
 
+@pytest.mark.slow
 def test_three_seeds_reach_the_same_optimum(processed):
     tr, sm = load_inputs(processed, "C02_80rpm_14Nm")
     J = [solve(build_problem(tr, sm, "slow-fast", "meta", seed=s)).objective for s in (0, 1, 2)]
@@ -72,6 +73,7 @@ def test_a_failed_solve_is_marked_failed_and_leaves_no_time_series(processed, tm
     assert not list(tmp_path.glob("*.csv")) and not list(tmp_path.glob(".*tmp*"))
 
 
+@pytest.mark.slow
 def test_a_user_defined_cost(processed):
     # the README's example: a fatigue-like cost, sum of the integrals of a^3, named as a scalar
     # Expression, so it is a reported term with no other file edited

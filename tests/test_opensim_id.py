@@ -25,6 +25,7 @@ def trial(tmp_path_factory):
     return model, process_recording(rec, model, ms, rec.path)
 
 
+@pytest.mark.slow
 def test_same_kinematics_in_opensim(trial, in_opensim):
     model, tk = trial
     k = slice(0, 200, 20)

@@ -130,6 +130,7 @@ def test_write_storage_round_trip(tmp_path):
     assert st.in_degrees and st.labels == ["a", "b"] and np.allclose(st.time, t)
 
 
+@pytest.mark.slow
 def test_reproduce_with_only_the_real_cyclist(tmp_path, in_opensim):
     """`python -m pipelines.reproduce --raw DIR --out OUT` on a folder holding only the shared
     cyclist: exit 0, four simulations with each named muscle set (the study's, the whole

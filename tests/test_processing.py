@@ -101,6 +101,7 @@ def test_isometric_task_needs_80_percent_of_F0(lab):
     assert g.pedal_force_on_foot_y_N.iloc[0] == 0 and g.pedal_force_on_foot_y_N.iloc[25] > 500
 
 
+@pytest.mark.slow
 def test_bad_trials_fail_with_their_reason_and_the_rest_goes_on(tmp_path):
     raw = tmp_path / "raw"
     record_cohort(raw, tmp_path / "truth", seed=2, verbose=False)

@@ -40,6 +40,7 @@ def test_round_trip_keeps_markers_forces_rates_and_gaps(tmp_path, ext):
     assert not list(tmp_path.glob(".*tmp*")), "temporary files left behind"
 
 
+@pytest.mark.slow
 def test_trc_mot_round_trip_of_a_virtual_lab_trial(tmp_path):
     from pipelines.virtual_lab.record import record_cohort
     record_cohort(tmp_path / "raw", tmp_path / "truth", seed=5, verbose=False)

@@ -1,5 +1,6 @@
 """The report keeps the cost of the computation behind its results: a rerun from the cache
 reports the same computation timings and machine as the run that solved them."""
+import pytest
 import re
 import subprocess
 import sys
@@ -21,6 +22,7 @@ def test_computation_lines_sum_the_results_own_timings():
     assert "2026-01-01 10:00 to 2026-01-02 11:00" in text and "m1 (1 simulations)" in text
 
 
+@pytest.mark.slow
 def test_a_cached_rerun_keeps_the_computation_timings(tmp_path):
     """Two runs as a user makes them (two processes): the second solves nothing and reports the
     first one's computation."""

@@ -90,6 +90,7 @@ def sweep_cache(tmp_path_factory):
     return tmp_path_factory.mktemp("robustness_cache")
 
 
+@pytest.mark.slow
 def test_a_reduced_sweep_through_the_executor(virtual_lab, run_quick, tmp_path):
     from pipelines.study.findings import findings_section
     processed = virtual_lab[0] / "processed"
@@ -117,6 +118,7 @@ def test_a_reduced_sweep_through_the_executor(virtual_lab, run_quick, tmp_path):
     assert "Which findings hold" in text and "reduced sweep" in text
 
 
+@pytest.mark.slow
 def test_an_input_factor_runs_on_the_prepared_trials(virtual_lab, sweep_cache, tmp_path, monkeypatch):
     """The input factors come from pipelines.study.robustness_inputs: a
     stand-in that copies the trials unchanged checks the wiring (the default value uses the

@@ -57,6 +57,7 @@ def test_the_sweep_values_cover_the_published_and_the_real_ranges():
     assert "Robustness sweeps: input values" in doc
 
 
+@pytest.mark.slow
 def test_an_ankle_range_override_gives_that_range_in_the_processed_trials(root):
     processed = prepare_inputs("ankle_range_deg", 40.0, root, cyclists=ONE, default_raw=None)
     trials = _pedalling(processed)
@@ -68,6 +69,7 @@ def test_an_ankle_range_override_gives_that_range_in_the_processed_trials(root):
     assert a["summary"]["ankle_range_deg"]["min"] > 39.0
 
 
+@pytest.mark.slow
 def test_a_knee_range_override_moves_the_saddle_and_the_knee_range(root):
     default = prepare_inputs("nodes", 50, root, cyclists=ONE, default_raw=None)
     lower = prepare_inputs("knee_range_deg", 66.0, root, cyclists=ONE, default_raw=None)
@@ -83,6 +85,7 @@ def test_a_knee_range_override_moves_the_saddle_and_the_knee_range(root):
     assert fit["bike_fit"]["C01"]["knee_range_deg"] == pytest.approx(66.0, abs=0.1)
 
 
+@pytest.mark.slow
 def test_nodes_gives_finer_grids_from_the_same_recording(root):
     processed = prepare_inputs("nodes", 100, root, cyclists=ONE, default_raw=None)
     for meta in processed.glob("C01/C01_*.json"):
@@ -95,6 +98,7 @@ def test_nodes_gives_finer_grids_from_the_same_recording(root):
     assert len(list((root / "default_recording").rglob(lab_main.STAMP))) == 1
 
 
+@pytest.mark.slow
 def test_a_second_call_reuses_the_variant(root, monkeypatch):
     prepare_inputs("ankle_range_deg", 40.0, root, cyclists=ONE, default_raw=None)
     folder = root / variant_name("ankle_range_deg", 40.0)
@@ -107,6 +111,7 @@ def test_a_second_call_reuses_the_variant(root, monkeypatch):
     assert {p: p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file()} == before
 
 
+@pytest.mark.slow
 def test_a_variant_without_its_stamp_is_made_again(root, monkeypatch):
     prepare_inputs("nodes", 100, root, cyclists=ONE, default_raw=None)
     folder = root / "nodes=100"
@@ -126,6 +131,7 @@ def test_a_variant_without_its_stamp_is_made_again(root, monkeypatch):
     assert calls == [100, 100]
 
 
+@pytest.mark.slow
 def test_the_default_recording_is_unchanged_by_the_new_code_path(tmp_path, root):
     """The recording made with no overrides (the old call) is, byte for byte, the one the new
     code path makes: the nodes variants' default recording (one cyclist of the cohort), and an
@@ -181,6 +187,7 @@ def _prepare_counting(root: Path) -> str:
     return str(prepare_inputs("nodes", 100, root, cyclists=ONE, default_raw=None))
 
 
+@pytest.mark.slow
 def test_two_workers_asking_for_one_variant_make_it_once(tmp_path):
     import concurrent.futures
     import multiprocessing

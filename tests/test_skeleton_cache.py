@@ -1,10 +1,12 @@
 """The skeleton's equations as committed generated source: equal to the sympy derivation they
 come from (`python -m pipelines.refit.skeleton_derivation` writes them), and used without sympy."""
+import pytest
 import numpy as np
 
 from model import skeleton
 
 
+@pytest.mark.slow
 def test_the_generated_equations_equal_the_symbolic_derivation():
     import sympy as sp
     M, f = skeleton.symbolic_equations()

@@ -133,6 +133,7 @@ def _args(root: Path, raw: Path) -> argparse.Namespace:
                               problems=[], reused=set())
 
 
+@pytest.mark.slow
 def test_a_reused_processing_stage_reports_its_failed_trials(virtual_lab, tmp_path, capsys):
     """Processing with one damaged recording: the rerun reuses the stage, writes nothing, and
     reports the same problem and the failed trial with its reason."""

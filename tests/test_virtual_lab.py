@@ -28,6 +28,7 @@ def _files(folder):
             for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
+@pytest.mark.slow
 def test_cohort_has_the_study_mean_and_sd(lab):
     _, subjects = lab
     h = np.array([s.height for s in subjects]) * 100
@@ -113,6 +114,7 @@ def test_the_leg_closes_the_loop_on_the_crank_circle(lab):
             assert 25 < knee.min() < 50 and 100 < knee.max() < 130
 
 
+@pytest.mark.slow
 def test_same_seed_same_bytes_other_seed_other_noise(lab, tmp_path):
     root, _ = lab
     record_cohort(tmp_path / "raw", tmp_path / "truth", seed=0, verbose=False)
