@@ -101,16 +101,16 @@ def test_a_reduced_sweep_through_the_executor(virtual_lab, run_quick, tmp_path):
     assert list(table.columns) == CSV_COLUMNS
     assert (table.status == "optimal").all() and np.isfinite(table.ratio).all()
     from model.defaults import DEFAULT_COST_CONSTANTS
-    RULE_W_META = DEFAULT_COST_CONSTANTS.w_meta
-    assert sorted(table.value.unique()) == [RULE_W_META, 0.99] and set(table.cost) == {"act", "meta"}
+    W_DEFAULT = DEFAULT_COST_CONSTANTS.w_meta
+    assert sorted(table.value.unique()) == [W_DEFAULT, 0.99] and set(table.cost) == {"act", "meta"}
     assert set(table.cyclist) == {"C01"} and set(table.condition) == {"60rpm_13Nm"}
     # w_meta cannot change the min-activation optimum: the default's act result at both values
     act = table[table.cost == "act"]
     assert len(act) == 2 and act.cache_key.nunique() == 1 and act.act_from_default.tolist().count(True) == 1
     meta = table[table.cost == "meta"].set_index("value")
-    assert meta.w_meta.to_dict() == {RULE_W_META: RULE_W_META, 0.99: 0.99}
+    assert meta.w_meta.to_dict() == {W_DEFAULT: W_DEFAULT, 0.99: 0.99}
     assert meta.s_meta.nunique() == 1          # the rule does not depend on the weights
-    assert meta.metabolic_share[0.99] > meta.metabolic_share[RULE_W_META]
+    assert meta.metabolic_share[0.99] > meta.metabolic_share[W_DEFAULT]
     assert (tmp_path / "paper" / "figures" / "robustness.png").is_file()
     # the two metabolic solves (the act one is the scaling rule's reference: same simulation)
     assert runs["sweeps"]["w_meta"]["solved"] >= 2 and runs["quick"]
