@@ -36,8 +36,8 @@ TASKS = [("pedalling", "pedalling", "study"), ("isometric", "isometric", "study"
 def bench(processed: Path, task: str, trials: list[str], repeats: int, route: str | None,
           muscles: str = "study") -> list[dict]:
     from model.ocp import build_model, set_trial
-    from model.results import compiled, solve
-    from pipelines.study.simulate import load_inputs
+    from solving.solution import compiled, solve
+    from pipelines.study.simulation import load_inputs
     inputs = [load_inputs(processed, t) for t in trials if (processed / t.split("_")[0] / f"{t}.csv").is_file()]
     if not inputs:
         raise FileNotFoundError(f"{processed}: none of the trials {trials}; run python -m pipelines.processing")
@@ -49,7 +49,7 @@ def bench(processed: Path, task: str, trials: list[str], repeats: int, route: st
     build = time.perf_counter() - t0
     set_trial(m, *inputs[0], seed=0)
     t0 = time.perf_counter()
-    from model.solver import compiled_route_error, default_route
+    from solving.routes import compiled_route_error, default_route
     route = route or default_route()
     if route == "compiled" and compiled_route_error():
         print(f"  the compiled route cannot load in this process ({compiled_route_error()}): "
@@ -149,17 +149,17 @@ def main(argv=None) -> int:
     return 0
 
 
-#: the project modules the benchmark runs (what they import is found: model.provenance)
-BENCH_CODE = ("model.ocp", "model.results", "model.solver", "pipelines.study.simulate")
+#: the project modules the benchmark runs (what they import is found: solving.provenance)
+BENCH_CODE = ("model.ocp", "solving.solution", "solving.routes", "pipelines.study.simulation")
 
 
 def inputs_key(args) -> str:
     """SHA-256 of the code the benchmark runs (BENCH_CODE and all it imports, with the data they
-    read: model.provenance), this file, the options and the benchmarked trials' files; with the
+    read: solving.provenance), this file, the options and the benchmarked trials' files; with the
     Ctrl-C row, also the interrupted batch's program, the batch and its executor, and its trials."""
     import hashlib
     import json
-    from model.provenance import code_digest, file_digests
+    from solving.provenance import code_digest, file_digests
     here = Path(__file__).resolve()
     modules, scripts = BENCH_CODE, [here]
     trials = [t for ts in TRIALS.values() for t in ts]

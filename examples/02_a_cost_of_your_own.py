@@ -14,10 +14,10 @@ import numpy as np
 import pyomo.environ as pyo
 
 from model.ocp import build_problem
-from model.results import solve
+from solving.solution import solve
 from pipelines.figures.style import fibre_colour, plt
 from pipelines.processing.process import process_all
-from pipelines.study.simulate import load_inputs
+from pipelines.study.simulation import load_inputs
 from pipelines.virtual_lab.record import record_cohort
 
 

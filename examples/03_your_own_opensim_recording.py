@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from model.ocp import build_problem
-from model.results import solve
+from solving.solution import solve
 from pipelines.figures.style import plt
 from pipelines.processing.process import process_cyclist_folder
 from pipelines.recordings.reference_data import real_cyclist_dir
-from pipelines.study.simulate import add_ankle_support, load_inputs
+from pipelines.study.simulation import add_ankle_support, load_inputs
 
 
 def main() -> None:

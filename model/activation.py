@@ -1,8 +1,7 @@
 """First-order excitation-activation dynamics with a smooth switch of time constants."""
 from __future__ import annotations
 
-from model import backend as B
-from model.backend import Number
+from model.backend import Number, tanh
 from model.defaults import DEFAULT_CURVES, CurveParameters
 from model.fibres import FibreType
 
@@ -19,5 +18,5 @@ def activation_rate(u: Number, a: Number, fibre: FibreType,
     tau_deact while u < a (deactivation). Unlike Thelen (2003) and De Groote, the time constants
     are not scaled by (0.5 + 1.5 a), so they are exactly those of the fibre type.
     """
-    s = 0.5 + 0.5 * B.tanh(p.act_smoothing * (u - a))
+    s = 0.5 + 0.5 * tanh(p.act_smoothing * (u - a))
     return (u - a) * (s / fibre.tau_act + (1.0 - s) / fibre.tau_deact)

@@ -7,8 +7,7 @@ expressions (see `model.backend`) and is twice continuously differentiable every
 """
 from __future__ import annotations
 
-from model import backend as B
-from model.backend import Number
+from model.backend import Number, exp, is_symbolic, split_at_zero
 from model.defaults import DEFAULT_CURVES, CurveParameters
 
 
@@ -17,7 +16,7 @@ def active_force_length(l: Number, p: CurveParameters = DEFAULT_CURVES) -> Numbe
 
     l : normalised fibre length l/l0. Source: Thelen (2003).
     """
-    return B.exp(-((l - 1.0) ** 2) / p.gamma)
+    return exp(-((l - 1.0) ** 2) / p.gamma)
 
 
 def passive_force_length(l: Number, p: CurveParameters = DEFAULT_CURVES) -> Number:
@@ -27,8 +26,8 @@ def passive_force_length(l: Number, p: CurveParameters = DEFAULT_CURVES) -> Numb
     De Groote et al.'s (2016) exponential with the offset OpenSim 4's DeGrooteFregly2016Muscle
     applies, so that it vanishes at l_min instead of going negative below l0.
     """
-    c = B.exp(p.kPE * (p.l_min - 1.0) / p.e0)
-    return (B.exp(p.kPE * (l - 1.0) / p.e0) - c) / (B.exp(p.kPE) - c)
+    c = exp(p.kPE * (p.l_min - 1.0) / p.e0)
+    return (exp(p.kPE * (l - 1.0) / p.e0) - c) / (exp(p.kPE) - c)
 
 
 def c2_tail(u: Number, f0: float, df0: float, d2f0: float, f_inf: float) -> Number:
@@ -41,7 +40,7 @@ def c2_tail(u: Number, f0: float, df0: float, d2f0: float, f_inf: float) -> Numb
     delta = f0 - f_inf
     b = -df0 / delta
     c = b * b - d2f0 / (2.0 * delta)
-    if not B.is_symbolic(b, c) and not (b > 0 and c > 0):  # Params: checked with their values
+    if not is_symbolic(b, c) and not (b > 0 and c > 0):  # Params: checked with their values
         raise ValueError(f"no monotone C2 tail for f0={f0}, df0={df0}, d2f0={d2f0}, "
                          f"f_inf={f_inf} (b={b}, c={c})")
     return f_inf + delta / (1.0 + b * u + c * u * u)
@@ -69,7 +68,7 @@ def force_velocity(v: Number, k: float, p: CurveParameters = DEFAULT_CURVES) -> 
     v = 0, so f_V is C2 across v = 0.
     """
     f0, d1, d2 = hill_derivatives_at_zero(k)
-    return B.split_at_zero(
+    return split_at_zero(
         v,
         lambda s: hill(s, k),
         # u = -v flips the sign of the first derivative only

@@ -84,7 +84,7 @@ PEAK_EFFICIENCY_SLOW = 0.30
 PEAK_EFFICIENCY_FAST = 0.23
 #: Published (slow, fast) peak efficiencies the calibration can take, by source name; the first
 #: entry is the default (the two constants above). The robustness study runs every entry
-#: (pipelines/study/robustness.py); docs/modelling-choices.md cites each.
+#: (pipelines/study/robustness_sweeps.py); docs/modelling-choices.md cites each.
 PEAK_EFFICIENCY_SOURCES: dict[str, tuple[float, float]] = {
     "barclay2004": (PEAK_EFFICIENCY_SLOW, PEAK_EFFICIENCY_FAST),
     # the same paper's net efficiency (work over initial + recovery enthalpy, 10 contractions):
@@ -116,7 +116,7 @@ class CostConstants:
     s_act : dimensionless; 1, so that the activation term stays as eq. 2.3 has it (of order
         0.01-1) and the metabolic term is scaled to it (the scaling rule).
     w_meta, w_act = 1 - w_meta : the weights of eq. 2.4. 0.95: the lowest value of the robustness
-        grid (pipelines.study.robustness.W_META_VALUES) at which every pedalling simulation of the
+        grid (pipelines.study.robustness_sweeps.W_META_VALUES) at which every pedalling simulation of the
         study keeps the metabolic share of J_phy above the study's 0.7 (at 0.9, 60 rpm / 44 N m
         had 0.67), chosen by that constraint alone; no w_meta up to 0.99 brings the isometric task
         there (docs/modelling-choices.md, "The scaling rule").
@@ -136,7 +136,7 @@ DEFAULT_COST_CONSTANTS = CostConstants()
 #: condition and fibre combination, solved under the min-activation cost with seed 0 (study 2.6
 #: leaves the choice open; docs/modelling-choices.md, "The scaling rule"). A batch without this
 #: trial (a user's own recordings) takes its first slow-fast pedalling trial at the lowest
-#: cadence instead (pipelines.study.simulate.reference_trial).
+#: cadence instead (pipelines.study.simulation.reference_trial).
 REFERENCE_SIMULATION = ("C01", "60rpm_13Nm", "slow-fast")
 
 

@@ -18,8 +18,7 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
-from model import backend as B
-from model.backend import Number
+from model.backend import Number, split_at_zero
 from model.curves import c2_tail, force_velocity
 from model.defaults import (DEFAULT_CURVES, FAST, MINETTI_DENOMINATOR, MINETTI_NUMERATOR,
                             PEAK_EFFICIENCY_FAST, PEAK_EFFICIENCY_SLOW, SLOW, CurveParameters,
@@ -49,7 +48,7 @@ def metabolic_rate_function(v: Number, p: CurveParameters = DEFAULT_CURVES) -> N
     """phi(v), dimensionless: Minetti & Alexander for v >= 0; for lengthening (v < 0) a C2
     `c2_tail` that falls monotonically from phi(0) towards meta_ecc_floor * phi(0)."""
     phi0, d1, d2 = minetti_derivatives_at_zero()
-    return B.split_at_zero(v, minetti_polynomial,
+    return split_at_zero(v, minetti_polynomial,
                            lambda s: c2_tail(-s, phi0, -d1, d2, p.meta_ecc_floor * phi0))
 
 

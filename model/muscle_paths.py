@@ -1,7 +1,7 @@
 """Muscle-tendon lengths and moment arms as polynomials of the joint angles.
 
 Fitted to the reference model's paths (OpenSim 4.6, LaiUhlrich2022.osim) by
-`python -m pipelines.refit.muscle_paths`, which writes `model/data/muscle_paths.json` with the fit's
+`python -m pipelines.refit.path_coefficients`, which writes `model/data/muscle_paths.json` with the fit's
 errors; the pipeline and the optimal-control problem then need no OpenSim, and Pyomo
 differentiates the polynomials exactly.
 
@@ -23,8 +23,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Sequence
 
-from model import backend as B
-from model.backend import Number
+from model.backend import Number, sqrt
 
 DATA_FILE = Path(__file__).resolve().parent / "data" / "muscle_paths.json"
 
@@ -79,12 +78,12 @@ class MusclePath:
 
 def hinge(x: Number, eps: float) -> Number:
     """H(x) = (x + sqrt(x^2 + eps^2)) / 2: max(x, 0) rounded over |x| < eps (rad); H(0) = eps/2."""
-    return 0.5 * (x + B.sqrt(x * x + eps * eps))
+    return 0.5 * (x + sqrt(x * x + eps * eps))
 
 
 def hinge_slope(x: Number, eps: float) -> Number:
     """dH/dx = (1 + x / sqrt(x^2 + eps^2)) / 2, from 0 to 1 across the hinge."""
-    return 0.5 * (1.0 + x / B.sqrt(x * x + eps * eps))
+    return 0.5 * (1.0 + x / sqrt(x * x + eps * eps))
 
 
 def horner(terms: Sequence[tuple[tuple[int, ...], float]], x: Sequence[Number]) -> Number:
@@ -118,7 +117,7 @@ def fit_design(x: Sequence, exponents) -> "np.ndarray":  # noqa: F821
 def load_paths(path: Path = DATA_FILE) -> dict[str, MusclePath]:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: fitted muscle paths missing; run "
-                                "`python -m pipelines.refit.muscle_paths` (needs the opensim extra)")
+                                "`python -m pipelines.refit.path_coefficients` (needs the opensim extra)")
     data = json.loads(path.read_text())
     return {name: MusclePath(name=name, coordinates=tuple(d["coordinates"]),
                              exponents=tuple(tuple(e) for e in d["exponents"]),

@@ -207,6 +207,6 @@ def check_available(s: MuscleSet) -> None:
         reference_unit(m.name)  # raises, naming the model's muscles, for a name it does not have
         if m.name not in load_paths():
             raise MuscleSetError(f"{m.name} has no fitted path; add it to MUSCLES in "
-                                 "pipelines/refit/muscle_paths.py and run `python -m pipelines.refit."
+                                 "pipelines/refit/path_coefficients.py and run `python -m pipelines.refit."
                                  f"muscle_paths --muscles {m.name}` (needs the opensim extra)")
 

@@ -16,8 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from model import backend as B
-from model.backend import Number
+from model.backend import Number, sqrt
 
 
 @dataclass(frozen=True)
@@ -54,7 +53,7 @@ class MuscleTendonUnit:
 
 def fibre_length(l_mt: Number, mtu: MuscleTendonUnit) -> Number:
     """Fibre length l (m) from muscle-tendon length l_mt (m): sqrt(h^2 + (l_mt - l_ts)^2)."""
-    return B.sqrt(mtu.thickness**2 + (l_mt - mtu.l_ts) ** 2)
+    return sqrt(mtu.thickness**2 + (l_mt - mtu.l_ts) ** 2)
 
 
 def cos_pennation(l_mt: Number, mtu: MuscleTendonUnit) -> Number:

@@ -31,6 +31,7 @@ import pyomo.dae as dae
 import pyomo.environ as pyo
 
 from model.activation import activation_rate
+from model.declaration import snapshot, structure_spec
 from model.defaults import (ANKLE_SUPPORTS, DEFAULT_ANKLE_RESERVE, DEFAULT_SETTINGS,
                             FIBRE_COMBINATIONS, FIBRE_TYPES, STUDY_MUSCLES, TRICEPS_SURAE_F0,
                             AnkleReserve, CostConstants, CurveParameters, ModelSettings)
@@ -136,10 +137,10 @@ def add_time_and_states(m: pyo.ConcreteModel, duration: float, nodes: int) -> No
     (study 2.7) with the step h = T / nodes a mutable Param, so that one built model serves
     trials of any duration (`set_trial` sets T and h)."""
     m.t = dae.ContinuousSet(bounds=(0.0, 1.0))
-    m.J_ = pyo.Set(initialize=JOINTS)
+    m.JOINTS = pyo.Set(initialize=JOINTS)
     m.UNITS = pyo.Set(initialize=[u.name for u in m.units])
-    m.q = pyo.Var(m.J_, m.t)
-    m.u = pyo.Var(m.J_, m.t)
+    m.q = pyo.Var(m.JOINTS, m.t)
+    m.u = pyo.Var(m.JOINTS, m.t)
     m.a = pyo.Var(m.UNITS, m.t, bounds=(0.0, 1.0))
     m.e = pyo.Var(m.UNITS, m.t, bounds=(0.0, 1.0))
     m.tau_act = pyo.Var(m.t)
@@ -211,7 +212,7 @@ def add_muscles(m: pyo.ConcreteModel, curves: CurveParameters) -> None:
     m.E_dot = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: metabolic_rate(
         m.a[i, t], m.v_norm[i, t], unit[i].mtu, unit[i].fibre, m.metabolic_scaling, curves),
         doc="metabolic rate, W")
-    m.tau_mus = pyo.Expression(m.J_, m.t, rule=lambda m, j, t: sum(
+    m.tau_mus = pyo.Expression(m.JOINTS, m.t, rule=lambda m, j, t: sum(
         m.r[unit[i].path, j, t] * m.F[i, t] for i in m.UNITS if (unit[i].path, j) in m.PJ),
         doc="muscles' joint torque, N m")
     report(m, m.F, "force_n")
@@ -241,7 +242,7 @@ def add_skeleton_dynamics(m: pyo.ConcreteModel) -> None:
                         doc="thigh motion and pedal force in thigh axes (model.skeleton.INPUTS)")
     m.LEG = pyo.Set(initialize=eq.params)
     m.leg = pyo.Param(m.LEG, initialize=0.0, mutable=True, doc="segment geometry (m), masses (kg), inertias (kg m^2)")
-    m.kinematics = pyo.Constraint(m.J_, m.interior, rule=lambda m, j, t: m.dq[j, t] == m.u[j, t])
+    m.kinematics = pyo.Constraint(m.JOINTS, m.interior, rule=lambda m, j, t: m.dq[j, t] == m.u[j, t])
     m.SKELETON_CSE = pyo.RangeSet(0, eq.n_subexpressions - 1)
     m.skeleton_cse = pyo.Expression(m.SKELETON_CSE, m.interior, initialize=0.0)
     rows = {}
@@ -276,8 +277,8 @@ def add_tracking(m: pyo.ConcreteModel) -> None:
     and m.u_exp[j, t] (rad/s: `consistent_velocities`). The last node is tracked too: otherwise
     the controls of the last interval move a state no term sees, and the optimum let the foot
     go there (docs/modelling-choices.md, "The cycle's last node")."""
-    m.q_exp = pyo.Param(m.J_, m.t, initialize=0.0, mutable=True, doc="tracked angles, rad")
-    m.u_exp = pyo.Param(m.J_, m.t, initialize=0.0, mutable=True, doc="tracked velocities, rad/s")
+    m.q_exp = pyo.Param(m.JOINTS, m.t, initialize=0.0, mutable=True, doc="tracked angles, rad")
+    m.u_exp = pyo.Param(m.JOINTS, m.t, initialize=0.0, mutable=True, doc="tracked velocities, rad/s")
     m.J_track = pyo.Expression(expr=sum(
         (m.q[j, t] - m.q_exp[j, t]) ** 2 + (m.u[j, t] - m.u_exp[j, t]) ** 2
         for t in m.nodes for j in JOINTS) / len(m.nodes))
@@ -474,68 +475,11 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     t_model = time.perf_counter()
     m.structure_timings = {"declare_and_discretise_s": t_disc - t0, "equations_and_costs_s": t_model - t_disc}
     m.cost_fn = cost_fn
-    m.structure_spec = structure_spec(len(fibre_list), cost_fn, nodes, settings, ankle_support)
+    m.structure_spec = structure_spec(len(fibre_list), cost_fn, cost_fn in COSTS.values(), nodes, settings,
+                                      ankle_support)
     m.built_snapshot = snapshot(m)
     m.seed = None
     return m
-
-
-def snapshot(m: pyo.ConcreteModel) -> tuple:
-    """What a solver made for `m` depends on beyond Params, bounds and fixed values (which are
-    read at each solve): its active components (names, kinds, sizes), the expression object of
-    every constraint, named Expression and objective, the objective's sense and the reported
-    series (model.reporting.report). Pyomo
-    expressions are immutable, so an edit after building (a constraint or Expression given a new
-    expression, one added, removed or (de)activated) gives a snapshot that differs, compared by
-    identity (`same_snapshot`); `build_model` keeps the one it built (m.built_snapshot)."""
-    comps = tuple((c.name, c.ctype.__name__, len(c) if c.is_indexed() else 1)
-                  for c in m.component_objects(active=True, descend_into=True))
-    exprs = tuple(d.expr for ctype in (pyo.Constraint, pyo.Expression, pyo.Objective)
-                  for d in m.component_data_objects(ctype, active=True, descend_into=True))
-    senses = tuple(o.sense for o in m.component_data_objects(pyo.Objective, active=True, descend_into=True))
-    return (comps, tuple(getattr(m, "reported_series", {}))), senses, exprs
-
-
-def same_snapshot(a: tuple, b: tuple) -> bool:
-    """Two snapshots of one model agree: the same components and senses, and the very same
-    expression objects."""
-    return (a[0] == b[0] and a[1] == b[1] and len(a[2]) == len(b[2])
-            and all(x is y for x, y in zip(a[2], b[2])))
-
-
-def structure_key_settings(settings: ModelSettings, cost: str | Callable,
-                           ankle_support: str = "none") -> tuple[ModelSettings, bool]:
-    """What of the settings and the ankle support fixes a model's structure: the settings with
-    the cost constants put back to CostConstants' defaults when the cost is one of `COSTS`
-    (which read them as the Params of `add_cost_constants`; a user's own cost may read
-    m.cost_constants as numbers, so its constants stay part of the structure), and whether the
-    plantarflexor has the strength setting's F0 ("none" and "reserve" share a structure:
-    `set_ankle_support`). One model from `build_model` serves every trial, fibre combination,
-    cost constant and ankle support with the same key (pipelines.study.simulate.model_for)."""
-    built_in = isinstance(cost, str) or cost in COSTS.values()
-    if built_in:
-        settings = replace(settings, cost_constants=CostConstants())
-    return settings, ankle_support == "strength"
-
-
-def structure_spec(n_fibres: int, cost_fn: Callable, nodes: int, settings: ModelSettings,
-                   ankle_support: str = "none") -> str | None:
-    """What fixes a model's structure, as text (the compiled route's cache key): the number of
-    plantarflexor units (their fibre types are Params), the cost (by its source, so an edited
-    user cost is a new structure), nodes, the settings (curve parameters and peak efficiencies,
-    with the metabolic scaling calibrated from them: constants in the expressions, so two
-    settings must never share a solver; the cost constants only for a user's own cost:
-    `structure_key_settings`) and whether the strength setting is used. None if the cost's
-    source cannot be read (the model is then not cached across processes)."""
-    import inspect
-    from dataclasses import asdict
-    try:
-        cost_src = inspect.getsource(cost_fn)
-    except (OSError, TypeError):
-        return None
-    key_settings, strength = structure_key_settings(settings, cost_fn, ankle_support)
-    return repr((n_fibres, cost_fn.__module__, cost_fn.__qualname__, cost_src, nodes,
-                 asdict(key_settings), asdict(scaling_for(settings)), strength))
 
 
 def set_trial(m: pyo.ConcreteModel, trial, subject_model, seed: int = 0) -> None:

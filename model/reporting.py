@@ -9,7 +9,7 @@ Two kinds of quantity, both found from the model, so an edited declaration is wh
   own parts (`m.J_passive = pyo.Expression(...)`) adds its terms by naming them.
 
 `reported_expressions(m)` lists them in one fixed order; the compiled route evaluates that list
-with one CasADi Function (model.casadi_route), the reference route with Pyomo's evaluation
+with one CasADi Function (solving.compiled_route), the reference route with Pyomo's evaluation
 (`evaluate_with_pyomo`).
 """
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pyomo.core.expr.numvalue import native_numeric_types
 
 def report(m: pyo.ConcreteModel, component, column: str) -> None:
     """Declare `component` (a Var, Expression or Param indexed by (key, t) or by t alone) a
-    reported time series of `model.results.Result.series`: one column f"{key}_{column}" per key
+    reported time series of `solving.solution.Result.series`: one column f"{key}_{column}" per key
     (or `column` alone), one row per node, evaluated at the solution."""
     m.__dict__.setdefault("reported_series", {})[column] = component
 

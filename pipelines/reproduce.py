@@ -305,7 +305,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_scheduler_option(ap)
     ap.add_argument("--only", nargs="*", default=None,
                     help="a subset of the batch: cyclist, condition, fibres, cost or task terms")
-    from pipelines.study.simulate import add_muscles_option
+    from pipelines.study.simulation import add_muscles_option
     add_muscles_option(ap)
     ap.add_argument("--allow", action="append", default=[], metavar="CHECK",
                     help="override a plausibility check of the processing on purpose (repeatable; "

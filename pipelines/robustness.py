@@ -1,4 +1,4 @@
-"""`python -m pipelines.robustness`: the robustness sweeps (pipelines.study.robustness), their
+"""`python -m pipelines.robustness`: the robustness sweeps (pipelines.study.robustness_sweeps), their
 table and figure (paper/results/robustness.csv, paper/figures/robustness.png)."""
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 from pipelines.figures.results import robustness_figure
 from pipelines.runtime.executor import add_scheduler_option
-from pipelines.study.robustness import __doc__ as ROBUSTNESS_DOC, all_factors, run_robustness
+from pipelines.study.robustness_sweeps import __doc__ as ROBUSTNESS_DOC, all_factors, run_robustness
 
 
 def main(argv=None) -> int:
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
 
 def _movement_map(args) -> int:
     from pipelines.figures.movement_map import movement_map_figure
-    from pipelines.study.movement_map import run_map_standalone
+    from pipelines.study.movement_sweep import run_map_standalone
     try:
         res = run_map_standalone(args.processed, args.out, args.cache, args.inputs, args.jobs,
                                  args.scheduler, args.quick)

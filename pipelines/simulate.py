@@ -16,8 +16,8 @@ from pathlib import Path
 
 from model.defaults import DEFAULT_SETTINGS, REFERENCE_SIMULATION, STUDY_MUSCLES, ModelSettings, muscle_set
 from model.muscle_sets import MuscleSetError
-from model.solver import SOLVER_ROUTES
-from pipelines.study.simulate import add_muscles_option, reference_trial, simulate, write_result
+from solving.routes import SOLVER_ROUTES
+from pipelines.study.simulation import add_muscles_option, reference_trial, simulate, write_result
 
 
 def by_the_scaling_rule(processed: Path, settings: ModelSettings, seed: int = 0) -> ModelSettings:

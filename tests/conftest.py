@@ -34,7 +34,7 @@ def nl_value_and_derivatives(expr_of, x0):
     import pyomo.environ as pyo
     from pyomo.contrib.pynumero.interfaces.pyomo_nlp import PyomoNLP
 
-    from model.solver import check_solver_chain
+    from solving.routes import check_solver_chain
 
     check_solver_chain()
     m = pyo.ConcreteModel()

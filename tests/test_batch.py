@@ -219,13 +219,13 @@ def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp
 
 def _fake_result(status, seed):
     import pandas as pd
-    from model.results import Result
+    from solving.solution import Result
     return Result(status=status, message=f"{status} (constructed)", iterations=1, seed=seed, objective=1.0,
                   terms={}, shares={}, timings={}, series=pd.DataFrame())
 
 
 def test_a_solver_failure_is_retried_and_an_error_is_not(lab, tmp_path, monkeypatch):
-    import pipelines.study.simulate as simulate_module
+    import pipelines.study.simulation as simulate_module
     job = Job("x", "pedalling", "C01_60rpm_13Nm", "slow-fast", "act", 0)
     calls = []
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from model.ocp import build_model, build_problem, set_trial
-from model.results import solve
+from solving.solution import solve
 from pipelines.processing.process import process_all
-from pipelines.study.simulate import load_inputs
+from pipelines.study.simulation import load_inputs
 from pipelines.virtual_lab.record import record_cohort
 
 ACTIVATIONS = ["pf1_activation", "pf2_activation", "df_activation"]
@@ -24,10 +24,10 @@ def processed(tmp_path_factory):
 
 @pytest.fixture(autouse=True)
 def private_solver_cache(request, tmp_path, monkeypatch):
-    from model.solver import compiled_route_error
+    from solving.routes import compiled_route_error
     assert compiled_route_error() is None, f"casadi does not load in the tests' process: {compiled_route_error()}"
-    monkeypatch.setattr("model.casadi_route.COMPILED_DIR", tmp_path / "compiled")
-    import model.casadi_route as R
+    monkeypatch.setattr("solving.compiled_route.COMPILED_DIR", tmp_path / "compiled")
+    import solving.compiled_route as R
     monkeypatch.setattr(R.compile_model, "__defaults__", (None, tmp_path / "compiled"))
 
 
@@ -69,7 +69,7 @@ def test_a_parameter_update_changes_the_problem(processed):
 
 @pytest.mark.slow
 def test_a_solver_made_by_another_process_is_loaded_and_gives_the_same_optimum(processed, tmp_path):
-    from model.casadi_route import compile_model, solve_compiled
+    from solving.compiled_route import compile_model, solve_compiled
     tr, sm = load_inputs(processed, "C01_isometric")
     m = build_problem(tr, sm, "slow-fast", "act", seed=0)
     made = compile_model(m, cache_dir=tmp_path / "c")
@@ -99,12 +99,12 @@ def test_an_iteration_limit_fails_the_same_way_on_both_routes(processed, route):
 
 
 def test_an_error_in_the_compiled_route_is_reported_as_in_the_reference_route(processed, monkeypatch):
-    """An exception inside either route is status "error" with its traceback (model.results),
+    """An exception inside either route is status "error" with its traceback (solving.solution),
     never a success and never mistaken for Ipopt failing to converge."""
     def broken(m, options=None, cache_dir=None):
         raise RuntimeError("conversion broke")
 
-    monkeypatch.setattr("model.casadi_route.compile_model", broken)
+    monkeypatch.setattr("solving.compiled_route.compile_model", broken)
     tr, sm = load_inputs(processed, "C01_isometric")
     r = solve(build_problem(tr, sm, "slow-fast", "act", seed=0), route="compiled")
     assert r.status == "error" and r.message == "RuntimeError: conversion broke"
@@ -293,7 +293,7 @@ def test_no_edit_of_a_built_model_reuses_a_solver_made_for_another_problem(proce
     """Neither the saved solver of the unedited structure (another process's) nor the one this
     model compiled before its edit serves the edited model: each solve reaches the optimum a
     fresh reference-route model with the same edit reaches."""
-    from model.casadi_route import compile_model
+    from solving.compiled_route import compile_model
     change = _edits()[edit]
     tr, sm = load_inputs(processed, "C01_isometric")
     cache = tmp_path / "c"
@@ -311,7 +311,7 @@ def test_no_edit_of_a_built_model_reuses_a_solver_made_for_another_problem(proce
     else:
         assert cp.key != unedited.key and not cp.loaded_from_disk
     # this process: solved unedited first, then edited in place
-    import model.casadi_route as R
+    import solving.compiled_route as R
     m2 = build_problem(tr, sm, "slow-fast", "act", seed=0)
     first = solve(m2, route="compiled")
     change(m2)

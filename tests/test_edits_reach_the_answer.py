@@ -4,7 +4,7 @@ calibration, the study's cost weights, the scaling rule's code, a figure's modul
 re-solves exactly the simulations whose problem changed; with nothing changed it re-solves none.
 
 What was re-solved is read from the results cache itself: the entries that were not there before
-the rerun (model.provenance and pipelines.study.batch decide what a key covers; nothing here
+the rerun (solving.provenance and pipelines.study.batch decide what a key covers; nothing here
 lists it).
 """
 import json
@@ -121,11 +121,11 @@ def test_a_rerun_re_solves_exactly_the_simulations_an_edit_changes(tmp_path):
     assert set(sims.ankle_support) == {"none"}
 
 
-@pytest.mark.parametrize("module", ["pipelines.study.simulate"])
+@pytest.mark.parametrize("module", ["pipelines.study.simulation"])
 def test_the_job_code_is_found_from_the_imports(module):
     """The files the results cache covers are found from the job's imports, at any depth (imports
     inside functions too) and with the data the modules read, the reference model among them."""
-    from model.provenance import PROJECT_ROOT, code_files
+    from solving.provenance import PROJECT_ROOT, code_files
     rel = {p.relative_to(PROJECT_ROOT).as_posix() for p in code_files([module])}
     assert {"pipelines/processing/ankle_capacity.py", "pipelines/processing/calibration.py",
             "model/defaults.py", "model/curves.py", "model/data/muscle_paths.json",

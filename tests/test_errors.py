@@ -2,10 +2,10 @@
 "failed" solve (which means Ipopt did not converge and another seed may help)."""
 import pytest
 
-import model.results as results
+import solving.solution as results
 from model.ocp import build_problem
-from model.results import solve
-from pipelines.study.simulate import load_inputs
+from solving.solution import solve
+from pipelines.study.simulation import load_inputs
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +26,7 @@ def test_an_exception_while_solving_is_an_error_with_its_traceback(problem, monk
         def solve(self, m, load_solutions=False):
             raise TypeError("unsupported operand (a bug)")
 
-    monkeypatch.setattr("model.solver.make_solver", lambda options=None: Broken())
+    monkeypatch.setattr("solving.routes.make_solver", lambda options=None: Broken())
     r = solve(problem(), route="reference")   # the compiled route's exceptions: test_casadi_route.py
     assert r.status == "error" and not r.ok
     assert r.message == "TypeError: unsupported operand (a bug)"

@@ -1,4 +1,4 @@
-"""The movement map (pipelines/study/movement_map.py) and the lab settings it moves: the ankle's
+"""The movement map (pipelines/study/movement_sweep.py) and the lab settings it moves: the ankle's
 timing and the cadence dependence of its range."""
 import hashlib
 import json
@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipelines.study.movement_map import ankle_timing, map_section
+from pipelines.study.movement_sweep import ankle_timing, map_section
 from pipelines.virtual_lab.cohort import LabOverrides
 from pipelines.virtual_lab.kinematics import measured_ankle_shape
 from pipelines.virtual_lab.record import record_cohort

@@ -59,7 +59,7 @@ def _opensim_errors(in_opensim, muscle, coords, names, samples, h):
     """(largest |length error|, largest |moment-arm error|) of the fitted path against OpenSim
     at the sample points (moment arm -dL/dq by central differences of h in OpenSim)."""
     from opensim_leg import opensim_muscle_lengths
-    from pipelines.refit.muscle_paths import REFERENCE_MODEL
+    from pipelines.refit.path_coefficients import REFERENCE_MODEL
     points = [pt for values in samples for pt in _with_perturbations(values, h)]
     lengths = in_opensim(opensim_muscle_lengths, str(REFERENCE_MODEL), muscle, list(coords), points)
     per = 1 + 2 * len(names)
@@ -94,7 +94,7 @@ def test_fit_errors_measured_afresh_against_opensim(in_opensim):
     moment-arm (-dL/dq, central differences of the refit's step for the muscle, 1e-3 rad unless
     OpenSim's wrapping jitters more) errors below the millimetre the pipeline needs, and the
     errors the fit recorded in muscle_paths.json are of the same size (not optimistic)."""
-    from pipelines.refit.muscle_paths import MUSCLES, diff_step
+    from pipelines.refit.path_coefficients import MUSCLES, diff_step
     recorded = json.loads(DATA_FILE.read_text())
     lo_hi = recorded["range_rad"]
     rng = np.random.default_rng(2024)
@@ -115,7 +115,7 @@ def test_fit_errors_measured_afresh_against_opensim(in_opensim):
 
 @pytest.mark.slow
 def test_against_opensim_directly(in_opensim):
-    from pipelines.refit.muscle_paths import MUSCLES, diff_step
+    from pipelines.refit.path_coefficients import MUSCLES, diff_step
     for muscle, (coords, names) in MUSCLES.items():
         samples = [p for p in ([Q[n][k] for n in names] for k in range(40))
                    if _away_from_lift_off(muscle, coords, names, p)][:12]
@@ -128,7 +128,7 @@ def test_the_hinge_follows_the_jump_where_the_path_leaves_its_wrap(in_opensim):
     path's jumps by as much (within 1 mm) between points a degree either side, at three ankle
     angles (over those two degrees the moment arm changes by about 8 mm, of which the smooth part
     is under 1 mm)."""
-    from pipelines.refit.muscle_paths import REFERENCE_MODEL
+    from pipelines.refit.path_coefficients import REFERENCE_MODEL
     p = PATHS["gaslat_r"]
     assert p.hinge_coordinate == "knee_flexion"
     d = np.radians(1.0)

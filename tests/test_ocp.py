@@ -7,10 +7,10 @@ import pyomo.environ as pyo
 import pytest
 
 from model.ocp import build_problem, consistent_velocities
-from model.results import solve
+from solving.solution import solve
 from model.skeleton import generalised_forces, thigh_inputs
 from pipelines.simulate import main as simulate_main
-from pipelines.study.simulate import load_inputs
+from pipelines.study.simulation import load_inputs
 
 
 @pytest.fixture(scope="module")

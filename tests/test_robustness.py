@@ -12,7 +12,7 @@ import pytest
 from dask_cluster import cluster  # noqa: F401 - a fixture
 
 from pipelines.study.findings import CLAIMS, point_findings, recruitment_order, sweep_fractions
-from pipelines.study.robustness import CSV_COLUMNS
+from pipelines.study.robustness_sweeps import CSV_COLUMNS
 
 CONDITIONS = [("60rpm_44Nm", 60, 44), ("60rpm_13Nm", 60, 13), ("80rpm_14Nm", 80, 14),
               ("100rpm_13Nm", 100, 13), ("120rpm_13Nm", 120, 13), ("140rpm_13Nm", 140, 13)]
@@ -123,7 +123,7 @@ def test_an_input_factor_runs_on_the_prepared_trials(virtual_lab, sweep_cache, t
     """The input factors come from pipelines.study.robustness_inputs: a
     stand-in that copies the trials unchanged checks the wiring (the default value uses the
     study's own trials, the other value the prepared folder; both costs are solved at each)."""
-    from pipelines.study.robustness import run_robustness
+    from pipelines.study.robustness_sweeps import run_robustness
     processed = virtual_lab[0] / "processed"
     made = []
 
@@ -138,7 +138,7 @@ def test_an_input_factor_runs_on_the_prepared_trials(virtual_lab, sweep_cache, t
                                  INPUT_DEFAULTS={"knee_range_deg": 81.0}, prepare_inputs=prepare_inputs)
     monkeypatch.setitem(sys.modules, "pipelines.study.robustness_inputs", fake)
     import pipelines.study
-    import pipelines.study.robustness as rb
+    import pipelines.study.robustness_sweeps as rb
     monkeypatch.setattr(pipelines.study, "robustness_inputs", fake, raising=False)
     monkeypatch.setattr(rb, "inputs_module_present", lambda: True)
     res = run_robustness(processed, tmp_path / "paper", sweep_cache, tmp_path / "inputs", ["knee_range_deg"],

@@ -23,6 +23,6 @@ def test_no_sympy_is_imported_to_use_the_equations():
     import subprocess
     import sys
     code = ("import sys; from model.skeleton import derive; derive(); "
-            "import model.ocp, model.results; print('sympy' in sys.modules)")
+            "import model.ocp, solving.solution; print('sympy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

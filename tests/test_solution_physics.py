@@ -38,9 +38,9 @@ from model.metabolics import metabolic_rate, normalised_metabolic_rate
 from model.muscle_paths import load_paths
 from model.muscle_tendon_unit import fibre_length, fibre_velocity, normalised_shortening_velocity
 from model.ocp import build_problem
-from model.results import solve
+from solving.solution import solve
 from model.skeleton import generalised_forces, thigh_inputs
-from pipelines.study.simulate import load_inputs
+from pipelines.study.simulation import load_inputs
 
 #: unit -> (OpenSim path, fibre type, share of that muscle's F0), per muscle set and fibre
 #: combination (study 2.4; the triceps-surae set: each muscle split as the study splits gasmed_r)

@@ -10,8 +10,8 @@ import pytest
 
 from model.activation import activation_rate
 from model.defaults import SLOW
-from model.smoke import SMOKE_NODES, build_smoke_problem, smoke_target
-from model.solver import SolverSetupError, check_solver_chain, make_solver
+from smoke_problem import SMOKE_NODES, build_smoke_problem, smoke_target
+from solving.routes import SolverSetupError, check_solver_chain, make_solver
 
 OPTIMAL = pyo.TerminationCondition.optimal
 

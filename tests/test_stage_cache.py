@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from model.provenance import PROJECT_ROOT, code_files
+from solving.provenance import PROJECT_ROOT, code_files
 from pipelines.runtime.stage_cache import Stage
 
 
@@ -116,7 +116,7 @@ def test_the_stages_code_includes_what_a_user_edits():
     """Processing settings, figure functions and the statistics are part of the stamps' code."""
     from pipelines.reproduce import FIGURES_CODE, PROCESSING_CODE, RESULTS_CODE, VIRTUAL_LAB_CODE
     rel = lambda mods: {p.relative_to(PROJECT_ROOT).as_posix() for p in code_files(mods)}  # noqa: E731
-    assert {"pipelines/processing/settings.py", "pipelines/processing/calibration.py",
+    assert {"pipelines/processing/pipeline_settings.py", "pipelines/processing/calibration.py",
             "pipelines/recordings/markersets/virtual_lab.toml", "pipelines/processing/opensim_cyclist.py"} <= rel(PROCESSING_CODE)
     assert "pipelines/figures/paper.py" in rel(FIGURES_CODE)
     assert {"pipelines/figures/results.py", "pipelines/study/statistics.py", "pipelines/figures/real_cyclist.py"} <= rel(RESULTS_CODE)

@@ -10,7 +10,7 @@ from pipelines.recordings.crank import fit_crank_circle, whole_cycles
 from pipelines.recordings.markersets import load_marker_set
 from pipelines.recordings import read_recording, validate
 from pipelines.recordings.subject import read_subject
-from pipelines.virtual_lab import settings as S
+from pipelines.virtual_lab import world
 from pipelines.virtual_lab.record import record_cohort
 
 FORCES = ["R_PEDAL_NORMAL", "R_PEDAL_RADIAL"]
@@ -48,13 +48,13 @@ def test_every_trial_has_the_structure_of_the_study(lab):
         static = validate(read_recording(s.trial_path(s.static)), ms.static_labels(), FORCES)
         assert static.marker_labels == ms.static_labels() and len(static.marker_labels) == 12
         # standing still: scatter of a marker is the camera noise (0.5 mm per axis)
-        assert np.nanstd(static.marker("R_LFE"), axis=0) == pytest.approx([S.MARKER_NOISE_M] * 3, rel=0.2)
+        assert np.nanstd(static.marker("R_LFE"), axis=0) == pytest.approx([world.MARKER_NOISE_M] * 3, rel=0.2)
         for t in s.pedalling:
             rec = validate(read_recording(s.trial_path(t)), ms.labels, FORCES)
             assert rec.subject == s.id and len(rec.marker_labels) == 15
             assert rec.marker_rate == 100.0 and rec.analog_rate == 2000.0
             assert rec.analogs.shape == (20 * rec.n_frames, 2) and rec.analog_units == ["N", "N"]
-            hip_height = np.nanmean(rec.marker("R_GTR")[:, 1]) - S.CRANK_CENTRE[1]
+            hip_height = np.nanmean(rec.marker("R_GTR")[:, 1]) - world.CRANK_CENTRE[1]
             assert 0.55 < hip_height < 0.85  # metres above the bottom bracket, not mm
             assert np.isnan(rec.markers).any(), "the lab should leave a few gaps to fill"
             spindle = np.mean([rec.marker(m) for m in ms.spindle], axis=0)
@@ -103,9 +103,9 @@ def test_the_leg_closes_the_loop_on_the_crank_circle(lab):
     for s in subjects:
         for t in s.pedalling:
             tr = pd.read_csv(root / "truth" / s.id / f"{s.id}_{t.condition.label}.csv")
-            d = tr[["spindle_x_m", "spindle_y_m"]].to_numpy() - np.array(S.CRANK_CENTRE[:2])
+            d = tr[["spindle_x_m", "spindle_y_m"]].to_numpy() - np.array(world.CRANK_CENTRE[:2])
             assert np.max(np.abs(np.hypot(*d.T) - s.crank_length)) < 1e-3
-            assert np.max(np.abs(tr.spindle_z_m - S.CRANK_CENTRE[2] - S.PEDAL_LATERAL_M)) < 1e-3
+            assert np.max(np.abs(tr.spindle_z_m - world.CRANK_CENTRE[2] - world.PEDAL_LATERAL_M)) < 1e-3
             # and the crank angle of the truth is where the spindle is
             th = tr.crank_angle_rad.to_numpy()
             assert np.allclose(d[:, 0], s.crank_length * np.sin(th), atol=1e-9)
@@ -180,18 +180,18 @@ def _ranges(root, s, t):
 
 def test_lab_ankle_moves_through_the_published_range(lab):
     root, subjects = lab
-    lo, hi = S.ERICSON_1988_DEG["ankle_dorsiflexion"]
+    lo, hi = world.ERICSON_1988_DEG["ankle_dorsiflexion"]
     for s in subjects:
         for t in s.pedalling:
             a_min, a_max = _ranges(root, s, t)["ankle_dorsiflexion"]
             # range between Ericson's 24 and Yum's 26.9 degrees (sampling at 100 Hz loses < 0.1)
-            assert hi - lo - 0.2 <= a_max - a_min <= S.YUM_2021_RANGE_DEG["ankle_dorsiflexion"] + 0.01
+            assert hi - lo - 0.2 <= a_max - a_min <= world.YUM_2021_RANGE_DEG["ankle_dorsiflexion"] + 0.01
             assert 0.5 * (a_min + a_max) == pytest.approx(0.5 * (lo + hi), abs=0.2)
 
 
 def test_lab_knee_is_as_close_to_the_published_knee_as_the_leg_allows(lab):
     root, subjects = lab
-    least, greatest = S.ERICSON_1988_DEG["knee_flexion"]
+    least, greatest = world.ERICSON_1988_DEG["knee_flexion"]
     for s in subjects:
         for t in s.pedalling:
             k_min, k_max = _ranges(root, s, t)["knee_flexion"]
@@ -199,7 +199,7 @@ def test_lab_knee_is_as_close_to_the_published_knee_as_the_leg_allows(lab):
             # above the published 66-75 degrees by the rigid leg's geometry (80-82 degrees at the
             # fit, docs/virtual-lab.md), and by up to 2 more in a trial from the hip's sway
             assert least - 3 < k_min < least + 1
-            assert S.YUM_2021_RANGE_DEG["knee_flexion"] < k_max - k_min < 85
+            assert world.YUM_2021_RANGE_DEG["knee_flexion"] < k_max - k_min < 85
             assert greatest < k_max < 130
 
 
@@ -207,9 +207,9 @@ def test_the_saddle_fit_minimises_the_knee_misfit():
     from pipelines.virtual_lab.cohort import crank_length_for, female_leg, fit_saddle, knee_misfit, knee_over_cycle
     leg, _, _ = female_leg(1.69, 66.0)
     crank = crank_length_for(1.69)
-    hip = fit_saddle(leg, crank, S.ANKLE_MID, S.ANKLE_RANGE[0])
+    hip = fit_saddle(leg, crank, world.ANKLE_MID, world.ANKLE_RANGE[0])
     u = hip / np.linalg.norm(hip)
-    cost = lambda d: knee_misfit(knee_over_cycle(d * u, leg, crank, S.ANKLE_MID, S.ANKLE_RANGE[0]))  # noqa: E731
+    cost = lambda d: knee_misfit(knee_over_cycle(d * u, leg, crank, world.ANKLE_MID, world.ANKLE_RANGE[0]))  # noqa: E731
     d0 = np.linalg.norm(hip)
     assert cost(d0) < cost(d0 - 0.005) and cost(d0) < cost(d0 + 0.005)
     # inside every published interval the misfit is zero, outside it grows quadratically
@@ -238,7 +238,7 @@ def test_the_ankles_range_decides_whether_gasmed_shortens_in_the_downstroke():
     from pipelines.virtual_lab.measured import gasmed_lengthening_velocity, load_measured, unit_shape
     m = load_measured()
     theta = np.radians([90.0])
-    ankle_lab = lambda t: S.ANKLE_MID + np.mean(S.ANKLE_RANGE) * unit_shape(m["ankle_dorsiflexion"])(t)  # noqa: E731
+    ankle_lab = lambda t: world.ANKLE_MID + np.mean(world.ANKLE_RANGE) * unit_shape(m["ankle_dorsiflexion"])(t)  # noqa: E731
     knee_70 = lambda t: np.radians(81.0) + np.radians(70.0) * unit_shape(m["knee_flexion"])(t)  # noqa: E731
     v_real = gasmed_lengthening_velocity(m["knee_flexion"], m["ankle_dorsiflexion"], 120, theta)[0]
     v_lab_ankle = gasmed_lengthening_velocity(m["knee_flexion"], ankle_lab, 120, theta)[0]

@@ -12,7 +12,7 @@ from matplotlib.colors import TwoSlopeNorm
 from matplotlib.ticker import FormatStrFormatter
 
 from pipelines.figures.style import plt, save_figure
-from pipelines.study.movement_map import SUBMAXIMAL_RANGE_DEG
+from pipelines.study.movement_sweep import SUBMAXIMAL_RANGE_DEG
 
 COSTS = {"act": "min-activation", "meta": "min-metabolic-activation"}
 

@@ -1,6 +1,6 @@
 """The trials outside the study's six conditions (the real cyclist of the OpenSim route, and any
 other cadence and torque): `paper/figures/real_cyclist.png` (the report's section on them:
-pipelines.report.real_cyclist). They run in the same batch (both fibre combinations x both
+pipelines.report.real_cyclist_section). They run in the same batch (both fibre combinations x both
 costs) and stay out of Table 1 and its statistics."""
 from __future__ import annotations
 

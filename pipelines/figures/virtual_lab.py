@@ -96,7 +96,7 @@ def lab_vs_real_figure(truth: Path, out_dir: Path, condition: str = "120rpm_13Nm
     """The lab's joint angles (each cyclist's truth, mean over the trial's whole cycles) beside the
     real seated recording's steady cycles (mean +/- s.d.) and the published ranges of submaximal
     seated cycling (settings.ERICSON_1988_DEG, YUM_2021_RANGE_DEG), against crank angle."""
-    from pipelines.virtual_lab import settings as S
+    from pipelines.virtual_lab import world
     from pipelines.virtual_lab.measured import (COMPARISON_GRID, lab_curves, recording_curves,
                                                 recording_spread, shape_correlation, steady_cycles)
     cycles = steady_cycles(recording)
@@ -124,13 +124,13 @@ def lab_vs_real_figure(truth: Path, out_dir: Path, condition: str = "120rpm_13Nm
             r = shape_correlation(c[name], real[name])
             ax.plot(deg, np.degrees(c[name]), color=colour, lw=1.4,
                     label=f"lab {cid}, {condition.replace('_', ' / ')} (r = {r:.3f})")
-        lo, hi = S.ERICSON_1988_DEG[name]
+        lo, hi = world.ERICSON_1988_DEG[name]
         ax.axhspan(lo, hi, color="tab:orange", alpha=0.12, lw=0)
         ax.axhline(lo, color="tab:orange", lw=0.8, ls="--")
         ax.axhline(hi, color="tab:orange", lw=0.8, ls="--", label=f"Ericson et al. 1988: {lo:g} to {hi:g}")
         # Yum et al. give a range only: a bar of that length about the lab's mid-range
         mid = np.mean([0.5 * (np.degrees(c[name]).max() + np.degrees(c[name]).min()) for c in lab.values()])
-        yum = S.YUM_2021_RANGE_DEG[name]
+        yum = world.YUM_2021_RANGE_DEG[name]
         ax.errorbar([366], [mid], yerr=[[yum / 2], [yum / 2]], color="tab:red", capsize=4, lw=2,
                     label=f"Yum et al. 2021: range {yum:g} (about the lab's mid-range)")
         ax.set_ylabel(label, fontsize=8)

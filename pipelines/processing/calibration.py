@@ -25,7 +25,7 @@ import numpy as np
 
 from model.leg import Leg, Segment
 from pipelines.recordings.markersets import MarkerSet
-from pipelines.processing import settings as P
+from pipelines.processing import pipeline_settings
 from pipelines.processing.reference_model import ReferenceLeg, load_reference_leg
 from pipelines.processing.rigid import fit_poses, score_centre
 from pipelines.recordings import Recording
@@ -112,10 +112,10 @@ def _scaled(ref: Segment, mass: float, length_factor: float, name: str) -> Segme
 
 def segment_masses(subject: Subject, ref: ReferenceLeg) -> dict[str, float]:
     """kg, per settings.SEGMENT_MASSES."""
-    if P.SEGMENT_MASSES == "reference_model":
+    if pipeline_settings.SEGMENT_MASSES == "reference_model":
         f = subject.mass / ref.total_mass
         return {n: getattr(ref, n).mass * f for n in ("thigh", "shank", "foot")}
-    fractions = P.DE_LEVA_MASS_FRACTIONS.get(subject.sex.upper()[:1])
+    fractions = pipeline_settings.DE_LEVA_MASS_FRACTIONS.get(subject.sex.upper()[:1])
     if fractions is None:
         raise ValueError(f"subject {subject.id}: sex {subject.sex!r} has no de Leva mass "
                          "fractions (F or M); set it in the subject file")
@@ -139,8 +139,8 @@ def calibrate(subject: Subject, static: Recording, trials: list[Recording], ms: 
     lmal = [m for m in clusters["shank"] if "MAL" in m.upper()]
     knee_prior = (pos[lfe[0]] + MEDIAL * subject.knee_width / 2) if lfe else None
     ankle_prior = (pos[lmal[0]] + MEDIAL * subject.ankle_width / 2) if lmal else None
-    k1, k2, rms_knee = score_centre(*cat["thigh"], *cat["shank"], knee_prior, P.ANATOMICAL_PRIOR_WEIGHT)
-    a1, a2, rms_ankle = score_centre(*cat["shank"], *cat["foot"], ankle_prior, P.ANATOMICAL_PRIOR_WEIGHT)
+    k1, k2, rms_knee = score_centre(*cat["thigh"], *cat["shank"], knee_prior, pipeline_settings.ANATOMICAL_PRIOR_WEIGHT)
+    a1, a2, rms_ankle = score_centre(*cat["shank"], *cat["foot"], ankle_prior, pipeline_settings.ANATOMICAL_PRIOR_WEIGHT)
     knee, ankle = (k1 + k2) / 2, (a1 + a2) / 2
 
     # pedal markers: where they sit in the (static-aligned) foot frame
@@ -161,10 +161,10 @@ def calibrate(subject: Subject, static: Recording, trials: list[Recording], ms: 
     foot = _scaled(ref.foot, masses["foot"], f_len["foot"], "foot")
     # shoe at the foot's centre of mass, pedal at the spindle: combined foot+pedal body
     sp = spindle - ankle
-    m_tot = foot.mass + P.SHOE_MASS_KG + P.PEDAL_MASS_KG
-    com = ((foot.mass + P.SHOE_MASS_KG) * np.asarray(foot.com) + P.PEDAL_MASS_KG * sp) / m_tot
+    m_tot = foot.mass + pipeline_settings.SHOE_MASS_KG + pipeline_settings.PEDAL_MASS_KG
+    com = ((foot.mass + pipeline_settings.SHOE_MASS_KG) * np.asarray(foot.com) + pipeline_settings.PEDAL_MASS_KG * sp) / m_tot
     I = np.asarray(foot.inertia, float).copy()
-    for m_pt, p in ((foot.mass + P.SHOE_MASS_KG, np.asarray(foot.com)), (P.PEDAL_MASS_KG, sp)):
+    for m_pt, p in ((foot.mass + pipeline_settings.SHOE_MASS_KG, np.asarray(foot.com)), (pipeline_settings.PEDAL_MASS_KG, sp)):
         d = p - com
         I += m_pt * (d @ d - d**2)
     leg = Leg(knee=tuple(knee - hip), ankle=tuple(ankle - knee), spindle=tuple(sp),

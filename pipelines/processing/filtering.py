@@ -5,11 +5,11 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.signal import butter, sosfiltfilt
 
-from pipelines.processing import settings as P
+from pipelines.processing import pipeline_settings
 from pipelines.recordings.recording import nan_runs
 
 
-def fill_gaps(x: np.ndarray, support: int = P.GAP_SPLINE_SUPPORT) -> np.ndarray:
+def fill_gaps(x: np.ndarray, support: int = pipeline_settings.GAP_SPLINE_SUPPORT) -> np.ndarray:
     """Fill NaN runs of a (n,) or (n, k) signal column by column with a cubic spline through
     `support` samples on each side (validation has already refused gaps too long to fill).
     A gap touching either end of the trial cannot be bridged and stays NaN."""
@@ -29,8 +29,8 @@ def fill_gaps(x: np.ndarray, support: int = P.GAP_SPLINE_SUPPORT) -> np.ndarray:
     return cols.reshape(x.shape)
 
 
-def lowpass(x: np.ndarray, rate: float, cutoff: float = P.CUTOFF_HZ,
-            order: int = P.BUTTERWORTH_ORDER) -> np.ndarray:
+def lowpass(x: np.ndarray, rate: float, cutoff: float = pipeline_settings.CUTOFF_HZ,
+            order: int = pipeline_settings.BUTTERWORTH_ORDER) -> np.ndarray:
     """Zero-lag Butterworth low-pass along axis 0 (forward and backward, so the response is of
     order 2 x `order`, with the -3 dB point moved a little below `cutoff`)."""
     sos = butter(order, cutoff, btype="low", fs=rate, output="sos")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from model.leg import COORDINATES, SEGMENT_COORDINATES, forward_kinematics, joint_axes, points_in_ground
-from pipelines.processing import settings as P
+from pipelines.processing import pipeline_settings
 from pipelines.processing.calibration import SubjectModel
 from pipelines.processing.rigid import fit_poses
 from pipelines.recordings import Recording
@@ -59,7 +59,7 @@ def inverse_kinematics(model: SubjectModel, rec: Recording) -> tuple[np.ndarray,
     q = _initial_guess(model, rec)
     n_coord = len(COORDINATES)
     unmoved = [np.flatnonzero([SEGMENT_COORDINATES[s] <= j for s in seg]) for j in range(n_coord)]
-    for _ in range(P.IK_MAX_ITER):
+    for _ in range(pipeline_settings.IK_MAX_ITER):
         poses = forward_kinematics(q, model.leg)
         axes = joint_axes(q, poses)
         pts = np.stack([points_in_ground(poses, s, l) for s, l in zip(seg, local)], axis=1)
@@ -69,7 +69,7 @@ def inverse_kinematics(model: SubjectModel, rec: Recording) -> tuple[np.ndarray,
         step = np.linalg.solve(np.einsum("nki,nkj->nij", Jf, Jf),
                                np.einsum("nki,nk->ni", Jf, r.reshape(q.shape[0], -1))[..., None])[..., 0]
         q -= step
-        if np.max(np.abs(step)) < P.IK_TOL_RAD:
+        if np.max(np.abs(step)) < pipeline_settings.IK_TOL_RAD:
             break
     poses = forward_kinematics(q, model.leg)
     pts = np.stack([points_in_ground(poses, s, l) for s, l in zip(seg, local)], axis=1)

@@ -15,7 +15,7 @@ import numpy as np
 from model.defaults import GASMED
 from model.leg import COORDINATES, forward_kinematics
 from model.muscle_paths import load_paths
-from pipelines.processing import settings as P
+from pipelines.processing import pipeline_settings
 from pipelines.processing.calibration import SubjectModel
 from pipelines.processing.inverse_dynamics import inverse_dynamics
 from pipelines.processing.trial import TrialKinematics
@@ -23,20 +23,20 @@ from pipelines.processing.trial import TrialKinematics
 
 def isometric_peak_force(model: SubjectModel) -> float:
     path = load_paths()["gasmed_r"].scaled(model.mtu_scale)
-    r = abs(path.moment_arm("ankle_dorsiflexion", {"knee_flexion": P.ISOMETRIC_KNEE,
-                                                   "ankle_dorsiflexion": P.ISOMETRIC_ANKLE}))
-    return P.ISOMETRIC_PEAK_FRACTION * GASMED.F0 * r / model.leg.spindle[0]
+    r = abs(path.moment_arm("ankle_dorsiflexion", {"knee_flexion": pipeline_settings.ISOMETRIC_KNEE,
+                                                   "ankle_dorsiflexion": pipeline_settings.ISOMETRIC_ANKLE}))
+    return pipeline_settings.ISOMETRIC_PEAK_FRACTION * GASMED.F0 * r / model.leg.spindle[0]
 
 
-def isometric_trial(model: SubjectModel, hip_position: np.ndarray, nodes: int = P.NODES) -> TrialKinematics:
+def isometric_trial(model: SubjectModel, hip_position: np.ndarray, nodes: int = pipeline_settings.NODES) -> TrialKinematics:
     """At nodes + 1 times over the task; hip held where it was in the static trial."""
-    t = np.linspace(0.0, P.ISOMETRIC_DURATION_S, nodes + 1)
+    t = np.linspace(0.0, pipeline_settings.ISOMETRIC_DURATION_S, nodes + 1)
     q = np.zeros((t.size, len(COORDINATES)))
     q[:, :3] = hip_position
-    q[:, 6], q[:, 7] = P.ISOMETRIC_KNEE, P.ISOMETRIC_ANKLE
+    q[:, 6], q[:, 7] = pipeline_settings.ISOMETRIC_KNEE, pipeline_settings.ISOMETRIC_ANKLE
     zero = np.zeros_like(q)
     force = np.zeros((t.size, 3))
-    force[:, 1] = isometric_peak_force(model) * np.sin(np.pi * t / P.ISOMETRIC_DURATION_S) ** 2
+    force[:, 1] = isometric_peak_force(model) * np.sin(np.pi * t / pipeline_settings.ISOMETRIC_DURATION_S) ** 2
     Q = inverse_dynamics(q, zero, zero, model.leg, force)
     from pipelines.recordings.crank import CrankCircle
     no_crank = CrankCircle(centre=np.full(3, np.nan), radius=0.0, up=np.array([0, 1.0, 0]),

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipelines.processing import settings as P
+from pipelines.processing import pipeline_settings
 from pipelines.processing.calibration import save_model
 from pipelines.processing.outputs import Report, add_ankle_checks, write_trial
 from pipelines.processing.trial import TrialError, grid_table
@@ -19,7 +19,7 @@ from pipelines.recordings.subject import Subject
 
 
 def trial_meta(subject: Subject, trial, route, index: int, bounds, measured: dict,
-               nodes: int = P.NODES) -> dict:
+               nodes: int = pipeline_settings.NODES) -> dict:
     tk, model = route.tk, route.model
     return {"subject": subject.id, "trial": trial.label, "task": "pedalling", "route": "opensim",
             "source": ", ".join(route.info["source_files"]), **measured,
@@ -34,7 +34,7 @@ def trial_meta(subject: Subject, trial, route, index: int, bounds, measured: dic
             "model_file": f"{subject.id}_model.json", "opensim_route": route.info}
 
 
-def process_opensim_subject(subject: Subject, out: Path, nodes: int = P.NODES,
+def process_opensim_subject(subject: Subject, out: Path, nodes: int = pipeline_settings.NODES,
                             allow: frozenset[str] = frozenset()) -> Report:
     """Every trial of an OpenSim-route cyclist, written into `out` (the cyclist's folder); what
     was processed and what failed, in a Report. The leg model comes from the first trial's
@@ -75,7 +75,7 @@ def process_opensim_subject(subject: Subject, out: Path, nodes: int = P.NODES,
             grid = grid_table(route.tk, route.model, bounds, nodes)
             meta = trial_meta(subject, trial, route, index, bounds, measured, nodes) | {
                 "warnings": warnings, "checks_overridden": [f"{f.check}: {f.message}" for f in checks.overridden]}
-            meta = add_ankle_checks(meta, grid, out / f"{name}.csv", P.OPENSIM_ANKLE_SUPPORT)
+            meta = add_ankle_checks(meta, grid, out / f"{name}.csv", pipeline_settings.OPENSIM_ANKLE_SUPPORT)
             write_trial(out, name, grid, meta)
             report.processed.append(name)
             report.warnings += [f"{sid}: check {f.check} overridden (--allow {f.check}): {f.message}"

@@ -44,8 +44,8 @@ from scipy.interpolate import CubicSpline
 from model.muscle_sets import reference_unit
 from model.leg import Leg, forward_kinematics, rot
 from pipelines.recordings.crank import CrankCircle, crank_torque, cycle_cadence_and_torque, fit_crank_circle
-from pipelines.processing import plausibility as PL
-from pipelines.processing import settings as P
+from pipelines.processing import plausibility
+from pipelines.processing import pipeline_settings
 from pipelines.processing.calibration import SubjectModel
 from pipelines.processing.filtering import lowpass
 from pipelines.processing.inverse_dynamics import inverse_dynamics
@@ -85,7 +85,7 @@ class RouteResult:
 
 # --- reading ------------------------------------------------------------------------------------
 def _prefixes(loads: Storage, side: str) -> tuple[str, str] | None:
-    for f, p in P.OPENSIM_LOAD_PREFIXES[side]:
+    for f, p in pipeline_settings.OPENSIM_LOAD_PREFIXES[side]:
         if all(f"{f}{a}" in loads.labels and f"{p}{a}" in loads.labels for a in "XYZ") or \
            all(f"{f}{a}" in loads.labels and f"{p}{a}" in loads.labels for a in "xyz"):
             return f, p
@@ -109,12 +109,12 @@ def read_opensim_trial(subject: Subject, trial: Trial) -> OpenSimTrial:
     loads = read_storage(folder / trial.loads, "check 'loads' of the trial in the subject file "
                          "(the external-loads .mot that OpenSim's inverse dynamics used)")
     # a gap would end in a least-squares failure that names neither the file nor the rows
-    Checks().enforce(PL.check_missing_values(dict(zip(ik.labels, ik.data.T)), ik.time, str(ik.path)),
-                     PL.check_missing_values(dict(zip(loads.labels, loads.data.T)), loads.time, str(loads.path)))
+    Checks().enforce(plausibility.check_missing_values(dict(zip(ik.labels, ik.data.T)), ik.time, str(ik.path)),
+                     plausibility.check_missing_values(dict(zip(loads.labels, loads.data.T)), loads.time, str(loads.path)))
     right = _prefixes(loads, "right")
     if right is None:
         raise RecordingError(loads.path, "no right-pedal force and point columns (looked for "
-                             + ", ".join(f"{f}X/{p}X" for f, p in P.OPENSIM_LOAD_PREFIXES["right"])
+                             + ", ".join(f"{f}X/{p}X" for f, p in pipeline_settings.OPENSIM_LOAD_PREFIXES["right"])
                              + f"; it has {', '.join(loads.labels)})",
                              "name the columns as OpenSim's ExternalForce identifiers expect")
     dt = float(np.mean(np.diff(ik.time)))
@@ -128,14 +128,14 @@ def read_opensim_trial(subject: Subject, trial: Trial) -> OpenSimTrial:
         raise RecordingError(model_path, "file not found", "check 'model' of the trial in the subject "
                              "file (the cyclist's scaled OpenSim model, .osim)")
     text = model_path.read_text(errors="replace")
-    for muscle in P.OPENSIM_MUSCLES:
+    for muscle in pipeline_settings.OPENSIM_MUSCLES:
         if f'name="{muscle}"' not in text:
             raise RecordingError(model_path, f"the model has no muscle {muscle}; the study's "
-                                 f"plantarflexor and dorsiflexor are {' and '.join(P.OPENSIM_MUSCLES)}",
+                                 f"plantarflexor and dorsiflexor are {' and '.join(pipeline_settings.OPENSIM_MUSCLES)}",
                                  "scale a model that has them (e.g. reference_data/models/"
                                  "LaiUhlrich2022.osim) to the cyclist")
     muscles = route_muscles(text)
-    for body in P.OPENSIM_BODIES.values():
+    for body in pipeline_settings.OPENSIM_BODIES.values():
         if f'<Body name="{body}"' not in text:
             raise RecordingError(model_path, f"the model has no body {body}",
                                  "use a model of the Rajagopal/LaiUhlrich layout")
@@ -144,14 +144,14 @@ def read_opensim_trial(subject: Subject, trial: Trial) -> OpenSimTrial:
 
 
 def route_muscles(model_text: str) -> dict[str, str]:
-    """The study's two muscles (P.OPENSIM_MUSCLES) and every muscle of the named muscle sets
+    """The study's two muscles (pipeline_settings.OPENSIM_MUSCLES) and every muscle of the named muscle sets
     (model.defaults.MUSCLE_SETS) that a cyclist's model has, under its reference name or one of
     its aliases there (a scaled model may rename one: gaslat140_r), reference name -> its name
     in the model."""
     import re
     from model.defaults import MUSCLE_SETS
     available = set(re.findall(r'<\w+Muscle\w* name="([^"]+)"', model_text))
-    out = {m: m for m in P.OPENSIM_MUSCLES}
+    out = {m: m for m in pipeline_settings.OPENSIM_MUSCLES}
     for s in MUSCLE_SETS.values():
         for m in s.muscles:
             name = s.model_name(m.name, available)
@@ -192,7 +192,7 @@ def model_coordinates(ot: OpenSimTrial, model) -> dict[str, np.ndarray]:
             x = ot.ik.column(c.getName())
             x = np.radians(x) if c.getMotionType() == 1 else x  # 1: rotational
             out[c.getName()] = lowpass(x, rate)
-    for name in (P.OPENSIM_KNEE, P.OPENSIM_ANKLE):
+    for name in (pipeline_settings.OPENSIM_KNEE, pipeline_settings.OPENSIM_ANKLE):
         if name not in out:
             raise RecordingError(ot.ik.path, f"no column {name}", "export every coordinate of the model")
     return out
@@ -205,8 +205,8 @@ def poses_in_ground(ot: OpenSimTrial, coords: dict[str, np.ndarray], loaded=None
     osim, model, state = loaded or _load_model(ot.model_path)
     cs = model.getCoordinateSet()
     bodies = model.getBodySet()
-    names = dict(P.OPENSIM_BODIES)
-    muscles = {m: model.getMuscles().get(name) for m, name in (ot.muscles or {m: m for m in P.OPENSIM_MUSCLES}).items()}
+    names = dict(pipeline_settings.OPENSIM_BODIES)
+    muscles = {m: model.getMuscles().get(name) for m, name in (ot.muscles or {m: m for m in pipeline_settings.OPENSIM_MUSCLES}).items()}
     n = len(ot.ik.time)
     out = {k: (np.zeros((n, 3, 3)), np.zeros((n, 3))) for k in names}
     lengths = {m: np.zeros(n) for m in muscles}
@@ -229,7 +229,7 @@ def muscle_values(path: Path, loaded=None, names: dict[str, str] | None = None) 
     _load_model(path) if the caller has it)."""
     _, model, _ = loaded or _load_model(path)
     ms = model.getMuscles()
-    names = names or {m: m for m in P.OPENSIM_MUSCLES}
+    names = names or {m: m for m in pipeline_settings.OPENSIM_MUSCLES}
     return {m: {"F0": ms.get(n).getMaxIsometricForce(), "l0": ms.get(n).getOptimalFiberLength(),
                 "l_ts": ms.get(n).getTendonSlackLength(), "name_in_model": n} for m, n in names.items()}
 
@@ -244,8 +244,8 @@ def model_anthropometry(path: Path, loaded=None) -> dict[str, float]:
     model.realizePosition(state)
     ms = model.getMarkerSet()
     y = {ms.get(i).getName(): ms.get(i).getLocationInGround(state).get(1) for i in range(ms.getSize())}
-    shoulders = [y[m] for m in P.SHOULDER_MARKERS if m in y]
-    height = ((np.mean(shoulders) - min(y.values())) / P.SHOULDER_HEIGHT_FRACTION
+    shoulders = [y[m] for m in pipeline_settings.SHOULDER_MARKERS if m in y]
+    height = ((np.mean(shoulders) - min(y.values())) / pipeline_settings.SHOULDER_HEIGHT_FRACTION
               if shoulders else math.nan)
     return {"mass_kg": float(mass), "height_m": float(height)}
 
@@ -317,7 +317,7 @@ def steady_part(theta: np.ndarray, t: np.ndarray) -> tuple[list[tuple[float, flo
     best = (0, 0)
     for i in range(len(cycles)):
         j = i
-        while j + 1 < len(cycles) and abs(rpm[j + 1] - rpm[i]) <= P.STEADY_CADENCE_TOLERANCE * rpm[i]:
+        while j + 1 < len(cycles) and abs(rpm[j + 1] - rpm[i]) <= pipeline_settings.STEADY_CADENCE_TOLERANCE * rpm[i]:
             j += 1
         if j - i + 1 > best[1] - best[0] or (j - i + 1 == best[1] - best[0] and rpm[i] > rpm[best[0]]):
             best = (i, j + 1)
@@ -355,9 +355,9 @@ def process_opensim_trial(subject: Subject, trial: Trial, checks: Checks | None 
     ot = read_opensim_trial(subject, trial)
     loaded = _load_model(ot.model_path)  # one model for coordinates, muscles, anthropometry, poses
     coords = model_coordinates(ot, loaded[1])
-    angles = {"knee_flexion": coords[P.OPENSIM_KNEE], "ankle_dorsiflexion": coords[P.OPENSIM_ANKLE],
+    angles = {"knee_flexion": coords[pipeline_settings.OPENSIM_KNEE], "ankle_dorsiflexion": coords[pipeline_settings.OPENSIM_ANKLE],
               "hip_flexion": coords.get("hip_flexion_r", np.zeros(1))}
-    checks.enforce(PL.check_joint_angles(angles, str(ot.ik.path), unit="deg"))
+    checks.enforce(plausibility.check_joint_angles(angles, str(ot.ik.path), unit="deg"))
     t = ot.ik.time
     rate = 1.0 / float(np.mean(np.diff(t)))
     at = lambda x: np.stack([np.interp(t, ot.loads.time, x[:, i]) for i in range(3)], 1)  # noqa: E731
@@ -368,8 +368,8 @@ def process_opensim_trial(subject: Subject, trial: Trial, checks: Checks | None 
     mv, anth = muscle_values(ot.model_path, loaded, ot.muscles), model_anthropometry(ot.model_path, loaded)
     pg = poses_in_ground(ot, coords, loaded)
     other = pg["frames"].get("other_foot", (None, None))[1]
-    checks.enforce(PL.check_pedal_on_the_foot(point, pg["frames"]["foot"][1], other, force, f"{where} with {ot.ik.path.name}"),
-                   PL.check_pedal_load(force, anth["mass_kg"], str(where)))
+    checks.enforce(plausibility.check_pedal_on_the_foot(point, pg["frames"]["foot"][1], other, force, f"{where} with {ot.ik.path.name}"),
+                   plausibility.check_pedal_load(force, anth["mass_kg"], str(where)))
     # crank: fit on the whole trial, find the steady part, refit there
     circle = _turning(point, where)
     cycles, _ = steady_part(circle.angle(point), t)
@@ -384,15 +384,15 @@ def process_opensim_trial(subject: Subject, trial: Trial, checks: Checks | None 
     steady = (cycles[0][0], cycles[-1][1])
     sel = (t >= steady[0] - 2 / rate) & (t <= steady[1] + 2 / rate)
     tau_right = crank_torque(force, point, circle)
-    m = PL.measure_crank(point[sel], t[sel], PL.LAB_AXES["up"], tau_right[sel] / circle.radius, t[sel])
+    m = plausibility.measure_crank(point[sel], t[sel], plausibility.LAB_AXES["up"], tau_right[sel] / circle.radius, t[sel])
     checks.enforce(
-        PL.check_power_sign(m, "positive (the pedal's force on the foot drives the crank forward)",
+        plausibility.check_power_sign(m, "positive (the pedal's force on the foot drives the crank forward)",
                             "the force looks like the foot's on the pedal; OpenSim's external loads "
                             "are the pedal's force on the foot: flip the force columns' sign", str(where)),
-        PL.check_crank_radius(m, subject.crank_length, str(where), "the right pedal's points of application")
+        plausibility.check_crank_radius(m, subject.crank_length, str(where), "the right pedal's points of application")
         if np.isfinite(subject.crank_length)
-        else PL.check_crank_radius_range(m, str(where)))
-    q, leg, spread = project_leg(pg["frames"], coords[P.OPENSIM_KNEE], coords[P.OPENSIM_ANKLE],
+        else plausibility.check_crank_radius_range(m, str(where)))
+    q, leg, spread = project_leg(pg["frames"], coords[pipeline_settings.OPENSIM_KNEE], coords[pipeline_settings.OPENSIM_ANKLE],
                                  point, force, ot.model_path, sel)
     spline = CubicSpline(t, q)
     q, qd, qdd = spline(t), spline(t, 1), spline(t, 2)
@@ -516,8 +516,8 @@ def opensim_id_tool(r: RouteResult, subject: Subject, trial: Trial,
         if not ok:
             raise RuntimeError(f"{ot.model_path}: OpenSim's InverseDynamicsTool failed")
         st = read_storage(tmp / "id.sto")
-    return {"time": st.time, "knee_flexion": st.column(f"{P.OPENSIM_KNEE}_moment"),
-            "ankle_dorsiflexion": st.column(f"{P.OPENSIM_ANKLE}_moment")}
+    return {"time": st.time, "knee_flexion": st.column(f"{pipeline_settings.OPENSIM_KNEE}_moment"),
+            "ankle_dorsiflexion": st.column(f"{pipeline_settings.OPENSIM_ANKLE}_moment")}
 
 
 @contextmanager

@@ -10,7 +10,7 @@ route (e.g. OpenSim-processed kinematics) can measure its own way and reuse the 
 
 `Checks.enforce` turns a finding into an error (`Implausible`), or, for the checks a user may
 override on purpose (`OVERRIDABLE`, `--allow CHECK`), into a recorded warning that the report
-lists. Thresholds, with their reasons: pipelines/processing/settings.py. Catalogue of faults and
+lists. Thresholds, with their reasons: pipelines/processing/pipeline_settings.py. Catalogue of faults and
 what the user sees: docs/bad-input.md.
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from pipelines.processing import settings as P
+from pipelines.processing import pipeline_settings
 # how a failed check is reported and applied, shared with the readers of recordings
 from pipelines.recordings.checks import OVERRIDABLE, Checks, Finding, Implausible  # noqa: F401
 from pipelines.recordings.checks import check_duplicate_labels  # noqa: F401
@@ -53,7 +53,7 @@ def _unit_hint(ratio: float) -> str:
 def check_subject_ranges(values: dict[str, float], where: str) -> list[Finding]:
     """Each subject value (SI) inside its physiological envelope (settings.SUBJECT_RANGES)."""
     out = []
-    for name, (lo, hi, unit) in P.SUBJECT_RANGES.items():
+    for name, (lo, hi, unit) in pipeline_settings.SUBJECT_RANGES.items():
         v = values.get(name)
         if v is None:
             continue
@@ -71,10 +71,10 @@ def check_static_still(markers: np.ndarray, labels: Sequence[str], where: str) -
     STATIC_MAX_SD_M (standard deviation over the trial)."""
     sd = np.sqrt(np.nansum(np.nanvar(markers, axis=0), axis=-1))   # (n_markers,)
     i = int(np.nanargmax(sd))
-    if sd[i] <= P.STATIC_MAX_SD_M:
+    if sd[i] <= pipeline_settings.STATIC_MAX_SD_M:
         return None
     return Finding("static-moves", where, f"marker {labels[i]} moves by {_fmt_mm(sd[i])} (s.d.) in the "
-                   "static trial", f"at most {_fmt_mm(P.STATIC_MAX_SD_M)} (standing still)",
+                   "static trial", f"at most {_fmt_mm(pipeline_settings.STATIC_MAX_SD_M)} (standing still)",
                    "list the static calibration trial (standing, neutral pose) as type 'static', "
                    "not a pedalling or walking trial")
 
@@ -93,7 +93,7 @@ def check_static_size(static_markers: np.ndarray, upper: Sequence[int], lower: S
     standing, is a fraction of the stature (STATIC_LEG_FRACTION_RANGE)."""
     mean = np.nanmean(static_markers, axis=0)
     d = float(np.linalg.norm(np.nanmean(mean[list(upper)], axis=0) - np.nanmean(mean[list(lower)], axis=0)))
-    lo, hi = P.STATIC_LEG_FRACTION_RANGE
+    lo, hi = pipeline_settings.STATIC_LEG_FRACTION_RANGE
     if lo <= d / height <= hi:
         return None
     hint = _unit_hint(d / (height * (lo + hi) / 2))
@@ -111,10 +111,10 @@ def check_static_scale(static_d: np.ndarray, trial_d: np.ndarray, where: str) ->
     if not ok.any():
         return None
     ratio = float(np.median(static_d[ok] / trial_d[ok]))
-    if abs(ratio - 1) <= P.STATIC_SCALE_TOLERANCE:
+    if abs(ratio - 1) <= pipeline_settings.STATIC_SCALE_TOLERANCE:
         return None
     return Finding("static-scale", where, f"distances between a segment's markers are {ratio:.3g} "
-                   "times those of the pedalling trials", f"1 +/- {P.STATIC_SCALE_TOLERANCE:g}",
+                   "times those of the pedalling trials", f"1 +/- {pipeline_settings.STATIC_SCALE_TOLERANCE:g}",
                    "the static trial is in another unit or of another cyclist; check its "
                    "POINT:UNITS (or TRC Units) and that it is this cyclist's")
 
@@ -124,9 +124,9 @@ def check_clusters_rigid(static_d: np.ndarray, trial_d: np.ndarray, pairs: Seque
     """Each pair of a segment's markers keeps its static-trial distance in a pedalling trial
     (within CLUSTER_MAX_DISTANCE_CHANGE_M): otherwise two labels are swapped or a marker moved."""
     dev = np.abs(trial_d - static_d)
-    if not np.isfinite(dev).any() or np.nanmax(dev) <= P.CLUSTER_MAX_DISTANCE_CHANGE_M:
+    if not np.isfinite(dev).any() or np.nanmax(dev) <= pipeline_settings.CLUSTER_MAX_DISTANCE_CHANGE_M:
         return None
-    bad = [pairs[i] for i in np.flatnonzero(dev > P.CLUSTER_MAX_DISTANCE_CHANGE_M)]
+    bad = [pairs[i] for i in np.flatnonzero(dev > pipeline_settings.CLUSTER_MAX_DISTANCE_CHANGE_M)]
     names = [n for pair in bad for n in pair]
     most = max(names.count(n) for n in names)
     worst = " and ".join(sorted({n for n in names if names.count(n) == most}))
@@ -134,7 +134,7 @@ def check_clusters_rigid(static_d: np.ndarray, trial_d: np.ndarray, pairs: Seque
     return Finding("marker-labels", where, f"markers {pairs[i][0]} and {pairs[i][1]} are "
                    f"{_fmt_mm(trial_d[i])} apart, {_fmt_mm(static_d[i])} in the static trial "
                    f"(the pairs that changed most often involve {worst})",
-                   f"the same within {_fmt_mm(P.CLUSTER_MAX_DISTANCE_CHANGE_M)} (markers on one segment)",
+                   f"the same within {_fmt_mm(pipeline_settings.CLUSTER_MAX_DISTANCE_CHANGE_M)} (markers on one segment)",
                    f"check the label of {worst} in this trial (swapped?) and that no marker came loose")
 
 
@@ -189,19 +189,19 @@ def measure_crank(spindle: np.ndarray, t: np.ndarray, up: np.ndarray,
 def check_crank_turns(m: CrankMeasurement, where: str) -> Finding | None:
     """The spindle goes round: its path is a circle (in whatever unit it is in) and makes at
     least MIN_REVOLUTIONS forward turns."""
-    if not m.circle_residual <= P.CRANK_MAX_CIRCLE_RESIDUAL:
+    if not m.circle_residual <= pipeline_settings.CRANK_MAX_CIRCLE_RESIDUAL:
         return Finding("crank-turns", where, f"the spindle's path (over {_fmt_mm(m.span_m)}) is "
                        f"{100 * m.circle_residual:.0f} % of its radius off a circle" if np.isfinite(m.circle_residual)
                        else f"the spindle's path (over {_fmt_mm(m.span_m)}) is no circle",
-                       f"under {100 * P.CRANK_MAX_CIRCLE_RESIDUAL:.0f} %",
+                       f"under {100 * pipeline_settings.CRANK_MAX_CIRCLE_RESIDUAL:.0f} %",
                        "the crank does not turn in this recording, or the spindle markers are "
                        "wrong: check that it is a pedalling trial and the spindle markers' labels")
-    if not m.revolutions >= P.MIN_REVOLUTIONS:
+    if not m.revolutions >= pipeline_settings.MIN_REVOLUTIONS:
         sense = ("backwards" if m.revolutions < 0 else
                  f"{m.revolutions:.2f} revolutions: the crank does not turn" if m.revolutions < 0.5
                  else f"only {m.revolutions:.2f} revolutions")
         return Finding("crank-turns", where, f"the crank turns {sense}", f"at least "
-                       f"{P.MIN_REVOLUTIONS:g} forward revolution", "record at least one full "
+                       f"{pipeline_settings.MIN_REVOLUTIONS:g} forward revolution", "record at least one full "
                        "revolution of a pedalling trial, and check the spindle markers")
     return None
 
@@ -211,22 +211,22 @@ def check_crank_radius(m: CrankMeasurement, crank_length: float, where: str,
     """Fitted crank radius = the subject file's crank length (marker units, crank entry);
     `source`: what the circle was fitted to."""
     ratio = m.radius_m / crank_length
-    if abs(ratio - 1) <= P.CRANK_LENGTH_TOLERANCE:
+    if abs(ratio - 1) <= pipeline_settings.CRANK_LENGTH_TOLERANCE:
         return None
     hint = _unit_hint(ratio)
     return Finding("marker-units", where, f"the crank radius fitted to {source} is "
                    f"{_fmt_mm(m.radius_m)}, the subject file's crank length {_fmt_mm(crank_length)}",
-                   f"within {100 * P.CRANK_LENGTH_TOLERANCE:.0f} % of each other",
+                   f"within {100 * pipeline_settings.CRANK_LENGTH_TOLERANCE:.0f} % of each other",
                    (hint + " Fix the file's POINT:UNITS (TRC: Units)") if hint else
                    f"check crank_length_mm in the subject file and {source}")
 
 
 def check_cadence(m: CrankMeasurement, cadence_rpm: float, label: str, where: str) -> Finding | None:
     """Measured mean cadence within CADENCE_TOLERANCE of the trial's label."""
-    if abs(m.cadence_rpm / cadence_rpm - 1) <= P.CADENCE_TOLERANCE:
+    if abs(m.cadence_rpm / cadence_rpm - 1) <= pipeline_settings.CADENCE_TOLERANCE:
         return None
     return Finding("cadence", where, f"measured cadence {m.cadence_rpm:.1f} rpm", f"{cadence_rpm:g} rpm "
-                   f"+/- {100 * P.CADENCE_TOLERANCE:.0f} % (the trial is listed as {label})",
+                   f"+/- {100 * pipeline_settings.CADENCE_TOLERANCE:.0f} % (the trial is listed as {label})",
                    "the file is listed under the wrong condition: correct the trial list in the "
                    "subject file")
 
@@ -252,7 +252,7 @@ def check_power(m: CrankMeasurement, torque_nm: float, power_w: float, label: st
                             "amplifier settings", where)
     if sign:
         return sign
-    lo, hi = P.POWER_RATIO_RANGE
+    lo, hi = pipeline_settings.POWER_RATIO_RANGE
     for what, measured, label_value, unit in (("power", m.mean_power_w, power_w, "W"),
                                               ("torque", m.mean_torque_nm, torque_nm, "N m")):
         r = 2 * measured / label_value
@@ -303,7 +303,7 @@ def lab_frame_rotation(up: np.ndarray, forward: np.ndarray) -> np.ndarray | None
 def check_lab_frame(up: np.ndarray, forward: np.ndarray, where: str) -> Finding | None:
     """The recording's vertical (from the static trial) is +y and its direction of travel (the
     spindle at the top of the crank circle) is +x, each within LAB_AXIS_TOLERANCE_DEG."""
-    tol = P.LAB_AXIS_TOLERANCE_DEG
+    tol = pipeline_settings.LAB_AXIS_TOLERANCE_DEG
     bad = []
     a_up, a_fw = _angle_deg(up, LAB_AXES["up"]), _angle_deg(forward, LAB_AXES["forward"])
     if a_up > tol:
@@ -356,7 +356,7 @@ def check_force_units(units: Sequence[str], channels: Sequence[str], known: Iter
 def check_segment_lengths(lengths: dict[str, float], height: float, where: str) -> list[Finding]:
     """Calibrated segment lengths as fractions of stature inside SEGMENT_LENGTH_FRACTIONS."""
     out = []
-    for seg, (lo, hi) in P.SEGMENT_LENGTH_FRACTIONS.items():
+    for seg, (lo, hi) in pipeline_settings.SEGMENT_LENGTH_FRACTIONS.items():
         f = lengths[seg] / height
         if not lo <= f <= hi:
             out.append(Finding("segment-lengths", where, f"the calibrated {seg} is {_fmt_mm(lengths[seg])} "
@@ -370,10 +370,10 @@ def check_ik_residual(rms_by_marker: dict[str, float], where: str) -> Finding | 
     """No marker's RMS inverse-kinematics error over the trial above IK_MAX_MARKER_RMS_M."""
     worst = max(rms_by_marker, key=lambda k: rms_by_marker[k])
     e = rms_by_marker[worst]
-    if e <= P.IK_MAX_MARKER_RMS_M:
+    if e <= pipeline_settings.IK_MAX_MARKER_RMS_M:
         return None
     return Finding("ik-residual", where, f"marker {worst} is {_fmt_mm(e)} (RMS) from where the "
-                   "calibrated leg puts it", f"under {_fmt_mm(P.IK_MAX_MARKER_RMS_M)}",
+                   "calibrated leg puts it", f"under {_fmt_mm(pipeline_settings.IK_MAX_MARKER_RMS_M)}",
                    f"check {worst}'s label in this trial (swapped with another marker?) and "
                    "that it did not move on the skin")
 
@@ -392,13 +392,13 @@ def check_joint_angles(angles_rad: dict[str, np.ndarray], where: str, unit: str 
     knee_range = float(np.ptp(knee))
     scaled = knee_range * 180.0 / math.pi
     small = all(float(np.max(np.abs(np.degrees(a)))) < math.pi for a in angles_rad.values())
-    if unit == "deg" and small and scaled >= P.MIN_KNEE_RANGE_DEG:
+    if unit == "deg" and small and scaled >= pipeline_settings.MIN_KNEE_RANGE_DEG:
         return Finding("angle-units", where, f"the knee's flexion moves by {knee_range:.3g} deg over "
                        f"the trial, and no angle exceeds pi deg ({180 / math.pi:.1f} times that, "
-                       f"{scaled:.0f} deg, would be a pedalling knee's)", f"at least {P.MIN_KNEE_RANGE_DEG:g} deg",
+                       f"{scaled:.0f} deg, would be a pedalling knee's)", f"at least {pipeline_settings.MIN_KNEE_RANGE_DEG:g} deg",
                        "the angles look like radians under a header that declares degrees: "
                        "export them in degrees, or declare radians (inDegrees=no) and convert")
-    for joint, (lo, hi) in P.JOINT_RANGES_DEG.items():
+    for joint, (lo, hi) in pipeline_settings.JOINT_RANGES_DEG.items():
         x = np.degrees(angles_rad[joint])
         a, b = float(np.min(x)), float(np.max(x))
         if lo <= a and b <= hi:
@@ -421,11 +421,11 @@ def check_pedal_load(force_on_foot: np.ndarray, mass_kg: float, where: str) -> F
     from model.leg import GRAVITY
     peak = float(np.nanmax(np.linalg.norm(force_on_foot, axis=1)))
     weight = mass_kg * float(np.linalg.norm(GRAVITY))
-    if peak >= P.PEDAL_MIN_PEAK_FORCE_BW * weight:
+    if peak >= pipeline_settings.PEDAL_MIN_PEAK_FORCE_BW * weight:
         return None
     return Finding("pedal-load", where, f"the right pedal's force peaks at {peak:.3g} N "
                    f"({peak / weight:.2g} of the cyclist's {weight:.0f} N weight)",
-                   f"at least {P.PEDAL_MIN_PEAK_FORCE_BW:g} body weights",
+                   f"at least {pipeline_settings.PEDAL_MIN_PEAK_FORCE_BW:g} body weights",
                    "its channels carry no load: export the right pedal's force (check the columns' "
                    "names and that the pedal was recording)")
 
@@ -439,11 +439,11 @@ def check_pedal_on_the_foot(point: np.ndarray, foot: np.ndarray, other_foot: np.
     pedalling, says which axis the loads take for vertical)."""
     d = np.linalg.norm(point - foot, axis=1)
     far = float(np.nanpercentile(d, 95))
-    if far <= P.PEDAL_POINT_MAX_FROM_FOOT_M:
+    if far <= pipeline_settings.PEDAL_POINT_MAX_FROM_FOOT_M:
         return None
     measured = (f"the right pedal's point of application is {float(np.nanmedian(d)):.2f} m from the "
                 f"right foot (median; {far:.2f} m at the 95th percentile)")
-    expected = f"within {P.PEDAL_POINT_MAX_FROM_FOOT_M:g} m of it over the whole trial"
+    expected = f"within {pipeline_settings.PEDAL_POINT_MAX_FROM_FOOT_M:g} m of it over the whole trial"
     if other_foot is not None and np.nanmedian(np.linalg.norm(point - other_foot, axis=1)) < np.nanmedian(d):
         return Finding("side", where, measured + ", nearer the left foot", expected,
                        "the legs' coordinates look exchanged (the _r columns hold the left leg's) or "
@@ -478,7 +478,7 @@ def check_missing_values(columns: dict[str, np.ndarray], time: np.ndarray, where
 def check_crank_radius_range(m: CrankMeasurement, where: str) -> Finding | None:
     """Without a crank length in the subject file: the fitted crank radius is a crank's
     (settings.SUBJECT_RANGES["crank_length"])."""
-    lo, hi, _ = P.SUBJECT_RANGES["crank_length"]
+    lo, hi, _ = pipeline_settings.SUBJECT_RANGES["crank_length"]
     if lo <= m.radius_m <= hi:
         return None
     return Finding("marker-units", where, f"the crank radius fitted to the right pedal's points of "

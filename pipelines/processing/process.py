@@ -27,8 +27,8 @@ import pandas as pd
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.processing.outputs import Report, add_ankle_checks, write_trial
 from pipelines.recordings.markersets import MarkerSet, load_marker_set
-from pipelines.processing import plausibility as PL
-from pipelines.processing import settings as P
+from pipelines.processing import plausibility
+from pipelines.processing import pipeline_settings
 from pipelines.processing.plausibility import Checks
 from pipelines.processing.calibration import calibrate, save_model
 from pipelines.processing.isometric import isometric_peak_force, isometric_trial
@@ -98,9 +98,9 @@ def _check_static(static, ms: MarkerSet, subject, checks: Checks) -> np.ndarray:
     labels = static.marker_labels
     thigh = [labels.index(m.name) for m in ms.on("thigh") if m.name in labels]
     foot = [labels.index(m.name) for m in ms.on("foot") if m.name in labels]
-    checks.enforce(PL.check_static_size(static.markers, thigh, foot, subject.height, static.path))
-    checks.enforce(PL.check_static_still(static.markers, labels, static.path))
-    return PL.lab_up_from_static(static.markers, thigh, foot)
+    checks.enforce(plausibility.check_static_size(static.markers, thigh, foot, subject.height, static.path))
+    checks.enforce(plausibility.check_static_still(static.markers, labels, static.path))
+    return plausibility.lab_up_from_static(static.markers, thigh, foot)
 
 
 def _check_static_scale(static, recs: dict, ms: MarkerSet, checks: Checks) -> None:
@@ -109,12 +109,12 @@ def _check_static_scale(static, recs: dict, ms: MarkerSet, checks: Checks) -> No
     d_static, _ = _cluster_distances(static.markers, names, static.marker_labels)
     d_trials = [_cluster_distances(r.markers, names, r.marker_labels)[0] for _, r in recs.values()]
     if d_trials:
-        checks.enforce(PL.check_static_scale(d_static, np.nanmedian(d_trials, axis=0),
+        checks.enforce(plausibility.check_static_scale(d_static, np.nanmedian(d_trials, axis=0),
                                              f"{static.path} (against the pedalling trials)"))
 
 
-def _measure(rec, ms: MarkerSet, up: np.ndarray) -> PL.CrankMeasurement:
-    return PL.measure_crank(_spindle(rec, ms), rec.marker_time, up,
+def _measure(rec, ms: MarkerSet, up: np.ndarray) -> plausibility.CrankMeasurement:
+    return plausibility.measure_crank(_spindle(rec, ms), rec.marker_time, up,
                             rec.analog(FORCE_CHANNELS[0]), rec.analog_time)
 
 
@@ -122,19 +122,19 @@ def _check_pedalling(rec, trial, subject, ms: MarkerSet, static, checks: Checks)
     """Every plausibility check of one pedalling trial in the pipeline's frame; raises
     Implausible (or TrialError) with the file named."""
     where = rec.path
-    checks.enforce(PL.check_force_units([rec.analog_units[rec.analog_labels.index(c)] for c in FORCE_CHANNELS],
+    checks.enforce(plausibility.check_force_units([rec.analog_units[rec.analog_labels.index(c)] for c in FORCE_CHANNELS],
                                         FORCE_CHANNELS, FORCE_UNITS, where))
     check_forces(rec, where)
-    m = _measure(rec, ms, PL.LAB_AXES["up"])
-    checks.enforce(PL.check_crank_turns(m, where))
-    checks.enforce(PL.check_lab_frame(PL.LAB_AXES["up"], m.forward, where))
+    m = _measure(rec, ms, plausibility.LAB_AXES["up"])
+    checks.enforce(plausibility.check_crank_turns(m, where))
+    checks.enforce(plausibility.check_lab_frame(plausibility.LAB_AXES["up"], m.forward, where))
     if ms.spindle_lateral and ms.spindle_medial:
-        checks.enforce(PL.check_side(rec.marker(ms.spindle_lateral) - rec.marker(ms.spindle_medial),
-                                     PL.LAB_AXES["lateral"], ms.side, where))
-    checks.enforce(PL.check_crank_radius(m, subject.crank_length, where))
+        checks.enforce(plausibility.check_side(rec.marker(ms.spindle_lateral) - rec.marker(ms.spindle_medial),
+                                     plausibility.LAB_AXES["lateral"], ms.side, where))
+    checks.enforce(plausibility.check_crank_radius(m, subject.crank_length, where))
     c = trial.condition
-    checks.enforce(PL.check_cadence(m, c.cadence_rpm, c.label, where))
-    checks.enforce(PL.check_power(m, c.target_torque_nm, c.power_w, c.label, where))
+    checks.enforce(plausibility.check_cadence(m, c.cadence_rpm, c.label, where))
+    checks.enforce(plausibility.check_power(m, c.target_torque_nm, c.power_w, c.label, where))
     d_static, d_trial, pairs = [], [], []
     for seg in ("thigh", "shank", "foot"):   # pairs within each segment, judged together
         names = [x.name for x in ms.on(seg) if x.static]
@@ -142,7 +142,7 @@ def _check_pedalling(rec, trial, subject, ms: MarkerSet, static, checks: Checks)
         d_static.append(ds)
         d_trial.append(_cluster_distances(rec.markers, names, rec.marker_labels)[0])
         pairs += p
-    checks.enforce(PL.check_clusters_rigid(np.concatenate(d_static), np.concatenate(d_trial), pairs, where))
+    checks.enforce(plausibility.check_clusters_rigid(np.concatenate(d_static), np.concatenate(d_trial), pairs, where))
 
 
 def _lab_frame(static, recs: dict, ms: MarkerSet, subject, options: Options, checks: Checks,
@@ -161,15 +161,15 @@ def _lab_frame(static, recs: dict, ms: MarkerSet, subject, options: Options, che
     if not forwards:
         return np.eye(3)
     forward = np.median(forwards, axis=0)
-    finding = PL.check_lab_frame(up, forward, f"{sid}: {static.path} and the pedalling trials")
+    finding = plausibility.check_lab_frame(up, forward, f"{sid}: {static.path} and the pedalling trials")
     if finding is None:
         return np.eye(3)
-    R = PL.lab_frame_rotation(up, forward)
+    R = plausibility.lab_frame_rotation(up, forward)
     if options.rotate_lab and R is not None:
         report.warnings.append(f"{sid}: {finding.measured}; recordings rotated into the pipeline's "
                                "frame (x forward, y up) as --rotate-lab asked")
         return R
-    raise PL.Implausible(finding)
+    raise plausibility.Implausible(finding)
 
 
 def _replace_output(stage: Path, target: Path, report: Report) -> None:
@@ -194,7 +194,7 @@ def _replace_output(stage: Path, target: Path, report: Report) -> None:
 
 def process_subject(folder: Path, out: Path, ms: MarkerSet, report: Report,
                     truth: Path | None = None, options: Options = Options(),
-                    folder_named_by_id: bool = True, nodes: int = P.NODES) -> None:
+                    folder_named_by_id: bool = True, nodes: int = pipeline_settings.NODES) -> None:
     """Process one cyclist's folder into out/<id>/ on a grid of `nodes` intervals, replacing its
     earlier output as a whole.
     Failures are recorded in `report` (file named), never raised. In a --raw folder each
@@ -229,12 +229,12 @@ def process_subject(folder: Path, out: Path, ms: MarkerSet, report: Report,
 
 
 def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, report: Report,
-                     truth: Path | None, options: Options, nodes: int = P.NODES) -> None:
+                     truth: Path | None, options: Options, nodes: int = pipeline_settings.NODES) -> None:
     t0 = time.perf_counter()
     sid = subject.id
     checks = Checks(options.allow)
     try:
-        checks.enforce(*PL.check_subject_ranges(subject.values(), str(subject_file)))
+        checks.enforce(*plausibility.check_subject_ranges(subject.values(), str(subject_file)))
         static_trial = subject.static
         if not subject.pedalling:
             raise ValueError(f"{subject_file}: no pedalling trial listed")
@@ -256,7 +256,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
     try:
         R = _lab_frame(static, recs, ms, subject, options, checks, report, sid)
         _check_static_scale(static, recs, ms, checks)
-    except (PL.Implausible, RecordingError) as exc:
+    except (plausibility.Implausible, RecordingError) as exc:
         report.failed[f"{sid} (all trials)"] = str(exc)
         return
     if not np.allclose(R, np.eye(3)):
@@ -269,7 +269,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
         try:
             _check_pedalling(rec, trial, subject, ms, static, checks)
             per_trial[label] = checks.overridden[n0:]
-        except (PL.Implausible, TrialError, RecordingError) as exc:
+        except (plausibility.Implausible, TrialError, RecordingError) as exc:
             report.failed[f"{sid}_{label}"] = str(exc)
             del recs[label], checks.overridden[n0:]
     t0 = report.timed("read and check", t0)
@@ -284,7 +284,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
     try:
         model = calibrate(subject, clean_markers(static), usable, ms)
         n0 = len(checks.overridden)
-        checks.enforce(*PL.check_segment_lengths(
+        checks.enforce(*plausibility.check_segment_lengths(
             {"thigh": float(np.linalg.norm(model.leg.knee)), "shank": float(np.linalg.norm(model.leg.ankle))},
             subject.height, f"{sid}: calibration from {static.path}"))
         if not all(np.all(np.isfinite(v)) for v in (model.leg.knee, model.leg.ankle, model.leg.spindle)):
@@ -302,10 +302,10 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
         n_overridden = len(checks.overridden)
         try:
             tk = process_recording(rec, model, ms, rec.path, cleaned.get(label))
-            checks.enforce(PL.check_ik_residual(tk.marker_rms_by_name, rec.path),
-                           PL.check_joint_angles({"hip_flexion": tk.q[:, 3], "knee_flexion": tk.q[:, 6],
+            checks.enforce(plausibility.check_ik_residual(tk.marker_rms_by_name, rec.path),
+                           plausibility.check_joint_angles({"hip_flexion": tk.q[:, 3], "knee_flexion": tk.q[:, 6],
                                                   "ankle_dorsiflexion": tk.q[:, 7]}, rec.path, unit="rad"),
-                           PL.check_pedal_load(tk.force_on_foot, subject.mass, rec.path))
+                           plausibility.check_pedal_load(tk.force_on_foot, subject.mass, rec.path))
             t0 = report.timed("IK + ID", t0)
             index, bounds = choose_cycle(tk, rec.path)
             grid = grid_table(tk, model, bounds, nodes)
@@ -334,15 +334,15 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
             write_trial(out, name, grid, meta)
             t0 = report.timed("cycle + write", t0)
             report.processed.append(name)
-        except (PL.Implausible, TrialError, ValueError, np.linalg.LinAlgError) as exc:
+        except (plausibility.Implausible, TrialError, ValueError, np.linalg.LinAlgError) as exc:
             report.failed[name] = str(exc)
             del checks.overridden[n_overridden:]
-    if sid == P.ISOMETRIC_CYCLIST:
+    if sid == pipeline_settings.ISOMETRIC_CYCLIST:
         try:
             tk = isometric_trial(model, _static_hip(model, static, ms), nodes)
-            grid = grid_table(tk, model, (0.0, P.ISOMETRIC_DURATION_S), nodes)
+            grid = grid_table(tk, model, (0.0, pipeline_settings.ISOMETRIC_DURATION_S), nodes)
             meta = {"subject": sid, "trial": "isometric", "task": "isometric",
-                    "duration_s": P.ISOMETRIC_DURATION_S, "nodes": nodes,
+                    "duration_s": pipeline_settings.ISOMETRIC_DURATION_S, "nodes": nodes,
                     "peak_external_force_n": isometric_peak_force(model), "pedal_distance_m": 0.0,
                     "model_mass_kg": model.mass, "mtu_scale": model.mtu_scale,
                     "model_file": f"{sid}_model.json"}
@@ -367,7 +367,7 @@ def _static_hip(model, static, ms) -> np.ndarray:
 
 def process_all(raw: Path, out: Path, truth: Path | None = None,
                 marker_set: Path | None = None, options: Options = Options(),
-                nodes: int = P.NODES, cyclists: Collection[str] | None = None) -> Report:
+                nodes: int = pipeline_settings.NODES, cyclists: Collection[str] | None = None) -> Report:
     """Process every cyclist folder of `raw` (or only the folders named in `cyclists`) into
     `out`, each trial's cycle on `nodes` + 1 grid points (settings.NODES by default)."""
     if int(nodes) != nodes or nodes < 2:
@@ -403,14 +403,14 @@ def main(argv=None) -> int:
     ap.add_argument("--validation", type=Path, default=Path("paper/results/pipeline_validation.csv"))
     ap.add_argument("--marker-set", type=Path, default=None, help="marker-set TOML file")
     ap.add_argument("--allow", action="append", default=[], metavar="CHECK",
-                    choices=PL.OVERRIDABLE,
+                    choices=plausibility.OVERRIDABLE,
                     help="override a plausibility check on purpose (repeatable; the report lists "
-                    f"it): {', '.join(PL.OVERRIDABLE)}")
+                    f"it): {', '.join(plausibility.OVERRIDABLE)}")
     ap.add_argument("--rotate-lab", action="store_true",
                     help="rotate recordings whose lab frame is not x forward / y up into it "
                     "(measured from the static trial and the crank; the report says so)")
-    ap.add_argument("--nodes", type=int, default=P.NODES,
-                    help=f"grid intervals of each trial's cycle (default {P.NODES}, the study's)")
+    ap.add_argument("--nodes", type=int, default=pipeline_settings.NODES,
+                    help=f"grid intervals of each trial's cycle (default {pipeline_settings.NODES}, the study's)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     try:

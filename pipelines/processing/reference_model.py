@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from model.leg import Segment
-from pipelines.processing import settings as P
+from pipelines.processing import pipeline_settings
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,7 @@ def _vec(el) -> np.ndarray:
 
 
 @lru_cache(maxsize=None)
-def load_reference_leg(path: Path = P.REFERENCE_MODEL) -> ReferenceLeg:
+def load_reference_leg(path: Path = pipeline_settings.REFERENCE_MODEL) -> ReferenceLeg:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: reference model not found; it ships in the "
@@ -53,8 +53,8 @@ def load_reference_leg(path: Path = P.REFERENCE_MODEL) -> ReferenceLeg:
     ankle_in_tibia, _ = offsets("ankle_r")
     sub_in_talus, _ = offsets("subtalar_r")
     mtp_in_calcn, _ = offsets("mtp_r")
-    m_f, c_f, I_f = body(P.THIGH_BODY)
-    m_t, c_t, I_t = body(P.SHANK_BODY)
+    m_f, c_f, I_f = body(pipeline_settings.THIGH_BODY)
+    m_t, c_t, I_t = body(pipeline_settings.SHANK_BODY)
     # shank frame: origin at the knee centre
     shank = Segment("shank", m_t, tuple(c_t - knee_in_tibia), tuple(I_t))
     # foot: the three bodies at zero subtalar and mtp angles, in the talus frame

@@ -16,7 +16,7 @@ from model.leg import COORDINATES, forward_kinematics
 from model.muscle_paths import load_paths
 from pipelines.recordings.crank import CrankCircle, fit_crank_circle
 from pipelines.recordings.markersets import MarkerSet
-from pipelines.processing import settings as P
+from pipelines.processing import pipeline_settings
 from pipelines.processing.calibration import SubjectModel
 from pipelines.processing.filtering import fill_gaps, lowpass
 from pipelines.processing.inverse_dynamics import inverse_dynamics
@@ -32,7 +32,7 @@ class TrialError(ValueError):
     """A trial that cannot be processed; names the trial and what to do."""
 
 
-def clean_markers(rec: Recording, cutoff: float = P.CUTOFF_HZ) -> Recording:
+def clean_markers(rec: Recording, cutoff: float = pipeline_settings.CUTOFF_HZ) -> Recording:
     """Gap-filled, low-pass filtered copy of a recording's markers."""
     from dataclasses import replace
     filled = fill_gaps(rec.markers)
@@ -150,7 +150,7 @@ def choose_cycle(tk: TrialKinematics, where: str) -> tuple[int, tuple[float, flo
 
 
 def grid_table(tk: TrialKinematics, model: SubjectModel, bounds: tuple[float, float],
-               nodes: int = P.NODES) -> pd.DataFrame:
+               nodes: int = pipeline_settings.NODES) -> pd.DataFrame:
     """The cycle resampled at nodes + 1 equally spaced times from one top dead centre to the next."""
     t0, t1 = bounds
     tg = np.linspace(t0, t1, nodes + 1)
@@ -188,8 +188,8 @@ def label_warnings(condition, measured: dict[str, float], where: str) -> list[st
     out = []
     for key, label in (("cadence_rpm", condition.cadence_rpm), ("torque_nm", condition.torque_nm)):
         off = abs(measured[key] - label) / abs(label)
-        if off > P.LABEL_TOLERANCE:
+        if off > pipeline_settings.LABEL_TOLERANCE:
             out.append(f"{where}: measured {key} {measured[key]:.1f} disagrees with the subject "
-                       f"file's label {label:g} by {100 * off:.0f} % (over {100 * P.LABEL_TOLERANCE:.0f} %); "
+                       f"file's label {label:g} by {100 * off:.0f} % (over {100 * pipeline_settings.LABEL_TOLERANCE:.0f} %); "
                        "check the label")
     return out

@@ -200,11 +200,11 @@ def write_report(out: Path, study: dict, stage_seconds: dict[str, float], proces
           markdown_table(t1) if len(t1) else "(no data)", "", "Statistics:", "",
           markdown_table(stats) if len(stats) else "(no data)"]
     L += scaling_rule_lines(study.get("scaling"), sims)
-    from pipelines.report.real_cyclist import real_cyclist_section
+    from pipelines.report.real_cyclist_section import real_cyclist_section
     L += real_cyclist_section(sims, processed, out, stage_seconds)
     movement_map = out / "results" / "movement_map.csv"
     if movement_map.is_file():  # python -m pipelines.robustness --map has run
-        from pipelines.study.movement_map import map_section
+        from pipelines.study.movement_sweep import map_section
         try:
             L += map_section(movement_map, out / "results" / "movement_map_runs.json")
         except Exception as exc:  # noqa: BLE001 - a damaged movement_map.csv must not cost the report

@@ -21,7 +21,7 @@ import os
 import sys
 from pathlib import Path
 
-from model.solver import (PROJECT_ROOT, SolverSetupError, check_compiled_route, check_solver_chain,
+from solving.routes import (PROJECT_ROOT, SolverSetupError, check_compiled_route, check_solver_chain,
                           default_route, pyomo_config_dir)
 
 #: where a passed check is stamped (data/ is ignored by git); OCP_SETUP_STAMP overrides it

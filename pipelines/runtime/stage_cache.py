@@ -2,7 +2,7 @@
 
 A stage's outputs are reused when its stamp matches: the stamp (JSON, beside the outputs) holds
 the SHA-256 of every input file's bytes, of the project code the stage runs (the modules it
-imports and the data they read, found from its entry modules: model.provenance.code_files), of its options
+imports and the data they read, found from its entry modules: solving.provenance.code_files), of its options
 and the versions of the libraries that shape its numbers and figures, and the SHA-256 of every
 output as it was written. The stamp is removed before a stage runs and written (atomically) only
 after all its outputs are whole, so a crash mid-stage leaves no stamp, and an output changed or
@@ -26,7 +26,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from model.provenance import PROJECT_ROOT, code_files, file_digests, relative_name, sha256_file
+from solving.provenance import PROJECT_ROOT, code_files, file_digests, relative_name, sha256_file
 from pipelines.runtime.atomic import write_text_atomic
 
 #: libraries whose version can change a stage's numbers or figures (a new version reruns)

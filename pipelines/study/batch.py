@@ -7,7 +7,7 @@ Each result is cached under a SHA-256 of everything it depends on: the processed
 cyclist's model (file contents), the fibre types, the cost, the model settings (cost constants,
 curve parameters, peak efficiencies, muscle set: `Job.settings`), the seeds, and the code a job
 runs: every project module that `JOB_CODE` imports and the data they read, found from the
-imports (model.provenance.code_digest), so a rerun with nothing changed solves nothing and an
+imports (solving.provenance.code_digest), so a rerun with nothing changed solves nothing and an
 edit redoes exactly what it can change. A failed solve is
 retried from other seeds (`RETRY_SEEDS`), then reported as failed. An exception (a bug, or a
 trial the problem cannot be built from) is an error: reported with its traceback, not retried.
@@ -26,14 +26,14 @@ from typing import Iterable
 from model.defaults import (DEFAULT_SETTINGS, FAST, FIBRE_COMBINATIONS, MIXED, SLOW, STUDY_MUSCLES,
                             ModelSettings)
 from model.fibres import FibreType
-from model.provenance import code_digest, file_lock, sha256_file
+from solving.provenance import code_digest, file_lock, sha256_file
 from pipelines.runtime.atomic import write_text_atomic
 from pipelines.runtime.executor import Executor, Outcome, make_executor
 from pipelines.runtime.machine import machine_description
 
 #: the module whose `simulate` a job runs (it builds the problem, from the trial on, and solves
 #: it): what it imports, at any depth, is the code a result depends on
-JOB_CODE = ("pipelines.study.simulate",)
+JOB_CODE = ("pipelines.study.simulation",)
 #: lock files in the cache folder (no leading dot: that marks temporary files). Every run holds
 #: RUN_LOCK shared; a run that can take it exclusively at its start is alone and may remove
 #: temporary files. WRITE_LOCK is held while one result is written.
@@ -132,8 +132,8 @@ def run_job(job: Job, processed: Path, key: str) -> tuple:
     """In a worker: solve (retrying from other seeds after a solver failure, not after an error);
     returns the result and its metadata. Writes nothing: the parent caches a result once it has
     it whole."""
-    from model.results import error_result
-    from pipelines.study.simulate import simulate
+    from solving.solution import error_result
+    from pipelines.study.simulation import simulate
     t0 = time.perf_counter()
     attempts = []
     for seed in (job.seed, *RETRY_SEEDS):
@@ -185,7 +185,7 @@ def record_outcome(outcome: Outcome, cache: Path) -> str:
     means a whole result) or write its crash file; returns the classification. A result is
     written once: under WRITE_LOCK, and not if another run has written that key meanwhile
     (its pair stays whole; a reader that has its JSON never gets another run's series)."""
-    from pipelines.study.simulate import write_result
+    from pipelines.study.simulation import write_result
     kind = classify(outcome)
     key = outcome.key
     with file_lock(cache / WRITE_LOCK):
@@ -216,7 +216,7 @@ def clean_cache(cache: Path, keys: Iterable[str], temporary: bool = True) -> lis
 
 def interleave_structures(jobs: list[Job]) -> list[Job]:
     """The jobs reordered round-robin over model structures (costs; fibres are Params): each worker process
-    keeps one built model per structure (pipelines.study.simulate.model_for) and the compiled route
+    keeps one built model per structure (pipelines.study.simulation.model_for) and the compiled route
     saves each structure's solver for other processes, so with this order the workers start on
     different structures (each compiled once) and later load the others' solvers instead of
     compiling the same one at the same time."""

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from model.provenance import code_digest, file_lock
+from solving.provenance import code_digest, file_lock
 from pipelines.runtime.atomic import write_text_atomic
 
 #: the sweep values, deg for the ranges and grid intervals for the mesh; each is named with its
@@ -91,7 +91,7 @@ def _check(factor: str, value: float) -> None:
 
 def code_version() -> str:
     """SHA-256 (16 hex digits) of the code that records and processes a variant: the modules
-    _ENTRY_MODULES import and the data they read (model.provenance.code_digest: the answer does
+    _ENTRY_MODULES import and the data they read (solving.provenance.code_digest: the answer does
     not depend on what a worker happens to have imported)."""
     return code_digest(_ENTRY_MODULES)[:16]
 
@@ -187,7 +187,7 @@ def _make_variant(settings: dict[str, float], folder: Path, root: Path, seed: in
     `settings`: the lab's movement settings (LAB_SETTINGS), or {"nodes": n} alone: the default
     recording on another grid."""
     from pipelines.processing.process import process_all
-    from pipelines.processing.settings import NODES
+    from pipelines.processing.pipeline_settings import NODES
     from pipelines.virtual_lab.record import STAMP as LAB_STAMP
     from pipelines.virtual_lab.record import record_cohort
     from pipelines.virtual_lab.cohort import cohort_ids

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from model.leg import Leg, Segment
-from pipelines.virtual_lab import settings as S
+from pipelines.virtual_lab import world
 
 
 @dataclass(frozen=True)
@@ -28,16 +28,16 @@ class Cyclist:
     hip_offset: tuple[float, float, float]  # hip centre from the crank centre, m
     ankle_mid: float         # rad, mid-range of this cyclist's ankle dorsiflexion
     ankle_range: float       # rad, its range over the cycle
-    ankle_phase: float = S.ANKLE_PHASE              # rad of crank angle, the pattern's shift
-    ankle_range_slope: float = S.ANKLE_RANGE_SLOPE  # rad per 20 rpm above the reference cadence
-    ankle_mid_slope: float = S.ANKLE_MID_SLOPE      # rad per 20 rpm above the reference cadence
+    ankle_phase: float = world.ANKLE_PHASE              # rad of crank angle, the pattern's shift
+    ankle_range_slope: float = world.ANKLE_RANGE_SLOPE  # rad per 20 rpm above the reference cadence
+    ankle_mid_slope: float = world.ANKLE_MID_SLOPE      # rad per 20 rpm above the reference cadence
 
     def ankle_at(self, cadence_rpm: float) -> tuple[float, float]:
         """(mid-range, range) of the ankle pattern at a cadence (rad): with a slope, they change
         by it per 20 rpm above settings.ANKLE_SLOPE_REFERENCE_RPM."""
         if not (self.ankle_range_slope or self.ankle_mid_slope):
             return self.ankle_mid, self.ankle_range
-        k = (cadence_rpm - S.ANKLE_SLOPE_REFERENCE_RPM) / 20.0
+        k = (cadence_rpm - world.ANKLE_SLOPE_REFERENCE_RPM) / 20.0
         return self.ankle_mid + self.ankle_mid_slope * k, self.ankle_range + self.ankle_range_slope * k
 
 
@@ -81,7 +81,7 @@ class LabOverrides:
     def knee_targets(self) -> dict[str, tuple[float, float]]:
         """The saddle fit's targets, deg (knee_misfit)."""
         if self.knee_range is None:
-            return S.KNEE_TARGETS_DEG
+            return world.KNEE_TARGETS_DEG
         return {"range": (math.degrees(self.knee_range),) * 2}
 
     def to_json(self) -> dict[str, float]:
@@ -105,28 +105,28 @@ def _standardised(rng: np.random.Generator, n: int) -> np.ndarray:
 
 def female_leg(height: float, mass: float) -> tuple[Leg, float, float]:
     """The leg of a female cyclist from de Leva (1996): (Leg, foot length, ankle height)."""
-    L_t, L_s = S.THIGH_LENGTH_FRAC * height, S.SHANK_LENGTH_FRAC * height
-    L_f = S.FOOT_LENGTH_FRAC * height
-    h_a = S.ANKLE_HEIGHT_FRAC * L_f
-    heel_x = -S.ANKLE_FROM_HEEL_FRAC * L_f          # heel, in the foot frame (origin at ankle)
-    sole_y = -(h_a + S.SHOE_SOLE_M)
-    spindle = (heel_x + S.CLEAT_FROM_HEEL_FRAC * L_f, sole_y - S.PEDAL_STACK_M, 0.0)
+    L_t, L_s = world.THIGH_LENGTH_FRAC * height, world.SHANK_LENGTH_FRAC * height
+    L_f = world.FOOT_LENGTH_FRAC * height
+    h_a = world.ANKLE_HEIGHT_FRAC * L_f
+    heel_x = -world.ANKLE_FROM_HEEL_FRAC * L_f          # heel, in the foot frame (origin at ankle)
+    sole_y = -(h_a + world.SHOE_SOLE_M)
+    spindle = (heel_x + world.CLEAT_FROM_HEEL_FRAC * L_f, sole_y - world.PEDAL_STACK_M, 0.0)
 
     def segment(name, m, com, length, gyration):
         return Segment(name, m, tuple(com), tuple(m * (g * length) ** 2 for g in gyration))
 
-    thigh = segment("thigh", S.THIGH_MASS_FRAC * mass, (0.0, -S.THIGH_COM_FRAC * L_t, 0.0), L_t,
-                    S.THIGH_GYRATION)
-    shank = segment("shank", S.SHANK_MASS_FRAC * mass, (0.0, -S.SHANK_COM_FRAC * L_s, 0.0), L_s,
-                    S.SHANK_GYRATION)
+    thigh = segment("thigh", world.THIGH_MASS_FRAC * mass, (0.0, -world.THIGH_COM_FRAC * L_t, 0.0), L_t,
+                    world.THIGH_GYRATION)
+    shank = segment("shank", world.SHANK_MASS_FRAC * mass, (0.0, -world.SHANK_COM_FRAC * L_s, 0.0), L_s,
+                    world.SHANK_GYRATION)
     # foot + shoe + pedal: combined mass and centre of mass; inertia of the foot alone plus the
     # point masses (the shoe at the foot's centre of mass, the pedal at the spindle)
-    m_foot = S.FOOT_MASS_FRAC * mass
-    com_foot = np.array([heel_x + S.FOOT_COM_FRAC * L_f, 0.5 * sole_y, 0.0])
-    m_total = m_foot + S.SHOE_MASS_KG + S.PEDAL_MASS_KG
-    com = ((m_foot + S.SHOE_MASS_KG) * com_foot + S.PEDAL_MASS_KG * np.array(spindle)) / m_total
-    I = np.array([(m_foot * (g * L_f) ** 2) for g in S.FOOT_GYRATION])
-    for m_pt, p in ((m_foot + S.SHOE_MASS_KG, com_foot), (S.PEDAL_MASS_KG, np.array(spindle))):
+    m_foot = world.FOOT_MASS_FRAC * mass
+    com_foot = np.array([heel_x + world.FOOT_COM_FRAC * L_f, 0.5 * sole_y, 0.0])
+    m_total = m_foot + world.SHOE_MASS_KG + world.PEDAL_MASS_KG
+    com = ((m_foot + world.SHOE_MASS_KG) * com_foot + world.PEDAL_MASS_KG * np.array(spindle)) / m_total
+    I = np.array([(m_foot * (g * L_f) ** 2) for g in world.FOOT_GYRATION])
+    for m_pt, p in ((m_foot + world.SHOE_MASS_KG, com_foot), (world.PEDAL_MASS_KG, np.array(spindle))):
         d = p - com
         I += m_pt * (d @ d - d**2)  # parallel axis, principal axes kept (all offsets in x-y)
     foot = Segment("foot", m_total, tuple(com), tuple(I))
@@ -134,7 +134,7 @@ def female_leg(height: float, mass: float) -> tuple[Leg, float, float]:
 
 
 def crank_length_for(height: float) -> float:
-    return next(L for limit, L in S.CRANK_LENGTH_BY_STATURE if height < limit)
+    return next(L for limit, L in world.CRANK_LENGTH_BY_STATURE if height < limit)
 
 
 #: crank angles at which the bike fit evaluates the knee, rad
@@ -152,7 +152,7 @@ def knee_over_cycle(hip: np.ndarray, leg: Leg, crank_length: float, ankle_mid: f
     return knee
 
 
-def knee_misfit(knee: np.ndarray, targets: dict[str, tuple[float, float]] = S.KNEE_TARGETS_DEG) -> float:
+def knee_misfit(knee: np.ndarray, targets: dict[str, tuple[float, float]] = world.KNEE_TARGETS_DEG) -> float:
     """Sum of squared distances (deg^2) of the knee's least and greatest flexion and its range
     from the target intervals (deg; the published ones, settings.KNEE_TARGETS_DEG, unless an
     override gives others); zero inside an interval."""
@@ -165,12 +165,12 @@ def knee_misfit(knee: np.ndarray, targets: dict[str, tuple[float, float]] = S.KN
 
 
 def fit_saddle(leg: Leg, crank_length: float, ankle_mid: float, ankle_range: float,
-               targets: dict[str, tuple[float, float]] = S.KNEE_TARGETS_DEG,
+               targets: dict[str, tuple[float, float]] = world.KNEE_TARGETS_DEG,
                ankle_phase: float = 0.0) -> np.ndarray:
     """Hip centre (x, y) from the crank centre on the seat-tube line, at the distance whose knee
     comes closest to the target knee angles (knee_misfit): a grid from half the leg's length
     out to where it can no longer reach every crank angle, then refined around its best point."""
-    u = np.array([-math.cos(S.SEAT_TUBE_ANGLE), math.sin(S.SEAT_TUBE_ANGLE)])
+    u = np.array([-math.cos(world.SEAT_TUBE_ANGLE), math.sin(world.SEAT_TUBE_ANGLE)])
 
     def misfit(d: float) -> float:
         return knee_misfit(knee_over_cycle(d * u, leg, crank_length, ankle_mid, ankle_range, ankle_phase),
@@ -184,7 +184,7 @@ def fit_saddle(leg: Leg, crank_length: float, ankle_mid: float, ankle_range: flo
         except ValueError:
             break
         grid.append(d)
-        d += S.SADDLE_SEARCH_STEP_M
+        d += world.SADDLE_SEARCH_STEP_M
     if len(grid) < 3:
         raise ValueError("the leg cannot reach the pedals from the seat-tube line")
     i = int(np.clip(np.argmin(costs), 1, len(grid) - 2))
@@ -195,34 +195,34 @@ def fit_saddle(leg: Leg, crank_length: float, ankle_mid: float, ankle_range: flo
 
 def cohort_ids() -> list[str]:
     """The cyclists' ids, C01 to C03 (make_cohort), without drawing the cohort."""
-    return [f"C{i + 1:02d}" for i in range(S.N_CYCLISTS)]
+    return [f"C{i + 1:02d}" for i in range(world.N_CYCLISTS)]
 
 
 def make_cohort(rng: np.random.Generator, overrides: LabOverrides = LabOverrides()) -> list[Cyclist]:
     """Three cyclists with the study's mean and s.d. of height and mass (taller, heavier), and
     the movement settings' `overrides` (the same random draws either way)."""
-    heights = np.sort(S.HEIGHT_MEAN_M + S.HEIGHT_SD_M * _standardised(rng, S.N_CYCLISTS))
-    masses = np.sort(S.MASS_MEAN_KG + S.MASS_SD_KG * _standardised(rng, S.N_CYCLISTS))
-    order = rng.permutation(S.N_CYCLISTS)  # ids do not give away the height order
+    heights = np.sort(world.HEIGHT_MEAN_M + world.HEIGHT_SD_M * _standardised(rng, world.N_CYCLISTS))
+    masses = np.sort(world.MASS_MEAN_KG + world.MASS_SD_KG * _standardised(rng, world.N_CYCLISTS))
+    order = rng.permutation(world.N_CYCLISTS)  # ids do not give away the height order
     cyclists = []
     for i, j in enumerate(order):
         # as a lab records them: stature to the millimetre, mass to 0.1 kg
         h, m = round(float(heights[j]), 3), round(float(masses[j]), 1)
         leg, L_f, h_a = female_leg(h, m)
         crank = crank_length_for(h)
-        a_range = float(rng.uniform(*S.ANKLE_RANGE))
+        a_range = float(rng.uniform(*world.ANKLE_RANGE))
         if overrides.ankle_range is not None:
             a_range = float(overrides.ankle_range)
-        phase = S.ANKLE_PHASE if overrides.ankle_phase is None else float(overrides.ankle_phase)
-        hip_xy = fit_saddle(leg, crank, S.ANKLE_MID, a_range, overrides.knee_targets(), phase)
+        phase = world.ANKLE_PHASE if overrides.ankle_phase is None else float(overrides.ankle_phase)
+        hip_xy = fit_saddle(leg, crank, world.ANKLE_MID, a_range, overrides.knee_targets(), phase)
         cyclists.append(Cyclist(
-            id=cohort_ids()[i], height=h, mass=m, sex=S.SEX, crank_length=crank,
-            knee_width=round(S.KNEE_WIDTH_FRAC * h, 3), ankle_width=round(S.ANKLE_WIDTH_FRAC * h, 3),
+            id=cohort_ids()[i], height=h, mass=m, sex=world.SEX, crank_length=crank,
+            knee_width=round(world.KNEE_WIDTH_FRAC * h, 3), ankle_width=round(world.ANKLE_WIDTH_FRAC * h, 3),
             leg=leg, foot_length=L_f, ankle_height=h_a,
-            hip_offset=(float(hip_xy[0]), float(hip_xy[1]), S.HIP_LATERAL_M - S.PEDAL_LATERAL_M),
-            ankle_mid=S.ANKLE_MID, ankle_range=a_range, ankle_phase=phase,
-            ankle_range_slope=S.ANKLE_RANGE_SLOPE if overrides.ankle_range_slope is None else float(overrides.ankle_range_slope),
-            ankle_mid_slope=S.ANKLE_MID_SLOPE if overrides.ankle_mid_slope is None else float(overrides.ankle_mid_slope)))
+            hip_offset=(float(hip_xy[0]), float(hip_xy[1]), world.HIP_LATERAL_M - world.PEDAL_LATERAL_M),
+            ankle_mid=world.ANKLE_MID, ankle_range=a_range, ankle_phase=phase,
+            ankle_range_slope=world.ANKLE_RANGE_SLOPE if overrides.ankle_range_slope is None else float(overrides.ankle_range_slope),
+            ankle_mid_slope=world.ANKLE_MID_SLOPE if overrides.ankle_mid_slope is None else float(overrides.ankle_mid_slope)))
     return cyclists
 
 

@@ -14,7 +14,7 @@ from functools import lru_cache
 import numpy as np
 
 from model.leg import COORDINATES, Leg, Poses, forward_kinematics, joint_axes
-from pipelines.virtual_lab import settings as S
+from pipelines.virtual_lab import world
 from pipelines.virtual_lab.measured import FourierSeries, load_measured, unit_shape
 
 LOOP_CLOSURE_TOL_M = 1e-12
@@ -66,7 +66,7 @@ class Sway:
 
 
 def random_sway(rng: np.random.Generator) -> Sway:
-    return Sway(amplitude=(*S.HIP_SWAY_M, S.HIP_ROTATION_AMPLITUDE),
+    return Sway(amplitude=(*world.HIP_SWAY_M, world.HIP_ROTATION_AMPLITUDE),
                 phases=tuple(tuple(rng.uniform(0, 2 * math.pi, 2)) for _ in range(4)))
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from model.leg import Poses, points_in_ground
 from pipelines.recordings.markersets import MarkerSet
-from pipelines.virtual_lab import settings as S
+from pipelines.virtual_lab import world
 from pipelines.virtual_lab.cohort import Cyclist
 
 SEGMENT_FRAME = {"thigh": "thigh", "shank": "shank", "foot": "foot", "pedal": "foot"}
@@ -20,8 +20,8 @@ SEGMENT_FRAME = {"thigh": "thigh", "shank": "shank", "foot": "foot", "pedal": "f
 def nominal_positions(c: Cyclist) -> dict[str, tuple[float, float, float]]:
     """Nominal marker positions (m) in their segment's frame (pedal markers: foot frame)."""
     L_t, L_s, L_f, h_a = c.leg.thigh_length, c.leg.shank_length, c.foot_length, c.ankle_height
-    heel_x = -S.ANKLE_FROM_HEEL_FRAC * L_f
-    sole = -(h_a + S.SHOE_SOLE_M)
+    heel_x = -world.ANKLE_FROM_HEEL_FRAC * L_f
+    sole = -(h_a + world.SHOE_SOLE_M)
     sx, sy, _ = c.leg.spindle
     half_knee, half_ankle = c.knee_width / 2, c.ankle_width / 2
     return {
@@ -53,7 +53,7 @@ def place_markers(c: Cyclist, marker_set: MarkerSet, rng: np.random.Generator) -
         raise ValueError(f"the virtual lab has no placement rule for markers {missing}")
     placed = {}
     for m in marker_set.markers:
-        error = 0.0 if m.segment == "pedal" else S.MARKER_PLACEMENT_SD_M * rng.standard_normal(3)
+        error = 0.0 if m.segment == "pedal" else world.MARKER_PLACEMENT_SD_M * rng.standard_normal(3)
         placed[m.name] = np.asarray(nominal[m.name]) + error
     return placed
 
@@ -64,12 +64,12 @@ def observe(poses: Poses, marker_set: MarkerSet, local: dict[str, np.ndarray],
     positions plus noise, and (if `gaps`) a few short gaps as NaN."""
     seg = {m.name: SEGMENT_FRAME[m.segment] for m in marker_set.markers}
     xyz = np.stack([points_in_ground(poses, seg[name], local[name]) for name in labels], axis=1)
-    xyz = xyz + S.MARKER_NOISE_M * rng.standard_normal(xyz.shape)
+    xyz = xyz + world.MARKER_NOISE_M * rng.standard_normal(xyz.shape)
     if gaps:
         n = xyz.shape[0]
-        for _ in range(S.GAPS_PER_TRIAL):
+        for _ in range(world.GAPS_PER_TRIAL):
             j = int(rng.integers(len(labels)))
-            length = int(rng.integers(S.GAP_FRAMES[0], S.GAP_FRAMES[1] + 1))
+            length = int(rng.integers(world.GAP_FRAMES[0], world.GAP_FRAMES[1] + 1))
             start = int(rng.integers(10, n - length - 10))  # not at the ends: fillable
             xyz[start:start + length, j] = np.nan
     return xyz

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model.provenance import code_digest, file_digests
+from solving.provenance import code_digest, file_digests
 from pipelines.recordings.markersets import load_marker_set
 from pipelines.virtual_lab.cohort import LabOverrides, fitted_knee_deg, make_cohort
 from pipelines.virtual_lab.pedal_forces import KAUTZ_DIR, load_kautz
@@ -25,7 +25,7 @@ STAMP = "virtual_lab.json"
 
 def lab_version(kautz_dir: Path = KAUTZ_DIR) -> str:
     """SHA-256 (16 hex digits) of the code that records a session (this module and all it
-    imports, with the data they read: model.provenance.code_digest) and of the pedal profiles it
+    imports, with the data they read: solving.provenance.code_digest) and of the pedal profiles it
     reads."""
     blob = json.dumps({"code": code_digest(("pipelines.virtual_lab.record",)),
                        "profiles": sorted(file_digests(sorted(Path(kautz_dir).glob("*.csv"))).values())})

@@ -21,7 +21,7 @@ from pipelines.recordings.conditions import CONDITIONS, Condition
 from pipelines.recordings.markersets import MarkerSet
 from pipelines.recordings import Recording, write_recording
 from pipelines.recordings.subject import Subject, Trial, write_subject
-from pipelines.virtual_lab import settings as S
+from pipelines.virtual_lab import world
 from pipelines.virtual_lab.cohort import Cyclist
 from pipelines.virtual_lab.dynamics import generalised_forces
 from pipelines.virtual_lab.kinematics import (CrankMotion, Sway, ankle_pattern, close_the_loop_posed,
@@ -53,7 +53,7 @@ class PedallingTrial:
 
     @property
     def crank_centre(self) -> np.ndarray:
-        return np.asarray(S.CRANK_CENTRE)
+        return np.asarray(world.CRANK_CENTRE)
 
     def coordinates(self, t: np.ndarray) -> np.ndarray:
         return self.posed(t)[0]
@@ -63,8 +63,8 @@ class PedallingTrial:
         c = self.cyclist
         theta = self.crank.angle(t)
         sway = self.sway.at(theta)
-        hip = self.crank_centre + np.array(c.hip_offset) + np.array([0, 0, S.PEDAL_LATERAL_M]) + sway[:, :3]
-        spindle = spindle_on_crank(theta, self.crank_centre, c.crank_length, S.PEDAL_LATERAL_M)
+        hip = self.crank_centre + np.array(c.hip_offset) + np.array([0, 0, world.PEDAL_LATERAL_M]) + sway[:, :3]
+        spindle = spindle_on_crank(theta, self.crank_centre, c.crank_length, world.PEDAL_LATERAL_M)
         mid, range_ = c.ankle_at(self.condition.cadence_rpm)
         return close_the_loop_posed(hip, sway[:, 3], ankle_pattern(theta, mid, range_, c.ankle_phase),
                                     spindle, c.leg)
@@ -100,17 +100,17 @@ def force_in_ground(f_normal, f_radial, theta) -> np.ndarray:
 def design_trial(c: Cyclist, cond: Condition, profile: PedalProfile,
                  rng: np.random.Generator) -> PedallingTrial:
     omega = cond.omega
-    delta = S.CADENCE_FLUCTUATION["high_torque" if cond.torque_nm > S.HIGH_TORQUE_NM else "low_torque"]
+    delta = world.CADENCE_FLUCTUATION["high_torque" if cond.torque_nm > world.HIGH_TORQUE_NM else "low_torque"]
     # speed peaks just after each leg's downstroke (crank at about 135 and 315 degrees)
     theta0 = float(rng.uniform(0, 2 * math.pi))
     phase = math.pi / 2 - 2 * (math.radians(135.0) - theta0)
     crank = CrankMotion(omega=omega, theta0=theta0, delta=delta, phase=phase)
-    duration = (S.CYCLES_PER_TRIAL + float(rng.uniform(0.3, 0.7))) * 2 * math.pi / omega
-    n_frames = int(math.ceil(duration * S.MARKER_RATE_HZ))
-    mod = 1.0 + S.FORCE_CYCLE_SD * rng.standard_normal(S.CYCLES_PER_TRIAL + 3)
+    duration = (world.CYCLES_PER_TRIAL + float(rng.uniform(0.3, 0.7))) * 2 * math.pi / omega
+    n_frames = int(math.ceil(duration * world.MARKER_RATE_HZ))
+    mod = 1.0 + world.FORCE_CYCLE_SD * rng.standard_normal(world.CYCLES_PER_TRIAL + 3)
     trial = PedallingTrial(c, cond, crank, random_sway(rng), profile, 1.0, tuple(mod), n_frames)
     # scale: the right leg delivers half the condition's mean power over the whole cycles
-    t = np.arange(n_frames * int(S.ANALOG_RATE_HZ / S.MARKER_RATE_HZ)) / S.ANALOG_RATE_HZ
+    t = np.arange(n_frames * int(world.ANALOG_RATE_HZ / world.MARKER_RATE_HZ)) / world.ANALOG_RATE_HZ
     cyc = trial.cycles_from_start(t)
     whole = cyc < np.floor(cyc[-1])
     fn, _ = trial.pedal_forces(t[whole])
@@ -130,31 +130,31 @@ def _truth_frame(t, q, extra: dict[str, np.ndarray]) -> pd.DataFrame:
 
 def record_static(c: Cyclist, marker_set: MarkerSet, local: dict, rng: np.random.Generator) -> tuple[Recording, pd.DataFrame]:
     """Standing in the model's neutral pose (every joint angle zero), facing +x, pedals off."""
-    n = int(round(S.STATIC_DURATION_S * S.MARKER_RATE_HZ))
+    n = int(round(world.STATIC_DURATION_S * world.MARKER_RATE_HZ))
     q = np.zeros((n, len(COORDINATES)))
-    ankle_y = c.ankle_height + S.SHOE_SOLE_M
-    q[:, :3] = (1.5, ankle_y + c.leg.shank_length + c.leg.thigh_length, S.HIP_LATERAL_M)
+    ankle_y = c.ankle_height + world.SHOE_SOLE_M
+    q[:, :3] = (1.5, ankle_y + c.leg.shank_length + c.leg.thigh_length, world.HIP_LATERAL_M)
     labels = marker_set.static_labels()
     markers = observe(forward_kinematics(q, c.leg), marker_set, local, rng, labels, gaps=False)
-    n_a = n * int(S.ANALOG_RATE_HZ / S.MARKER_RATE_HZ)
-    analogs = S.FORCE_NOISE_N * rng.standard_normal((n_a, 2))
-    rec = Recording(path="", marker_labels=labels, marker_rate=S.MARKER_RATE_HZ, markers=markers,
-                    analog_labels=ANALOG_LABELS, analog_rate=S.ANALOG_RATE_HZ, analogs=analogs,
+    n_a = n * int(world.ANALOG_RATE_HZ / world.MARKER_RATE_HZ)
+    analogs = world.FORCE_NOISE_N * rng.standard_normal((n_a, 2))
+    rec = Recording(path="", marker_labels=labels, marker_rate=world.MARKER_RATE_HZ, markers=markers,
+                    analog_labels=ANALOG_LABELS, analog_rate=world.ANALOG_RATE_HZ, analogs=analogs,
                     analog_units=["N", "N"], analog_descriptions=ANALOG_DESCRIPTIONS, subject=c.id)
-    return rec, _truth_frame(np.arange(n) / S.MARKER_RATE_HZ, q, {})
+    return rec, _truth_frame(np.arange(n) / world.MARKER_RATE_HZ, q, {})
 
 
 def record_pedalling(trial: PedallingTrial, marker_set: MarkerSet, local: dict,
                      rng: np.random.Generator) -> tuple[Recording, pd.DataFrame]:
     c = trial.cyclist
-    t = np.arange(trial.n_frames) / S.MARKER_RATE_HZ
+    t = np.arange(trial.n_frames) / world.MARKER_RATE_HZ
     q, poses = trial.posed(t)  # poses: forward_kinematics(q, c.leg), computed once
     markers = observe(poses, marker_set, local, rng, marker_set.labels, gaps=True)
-    t_a = np.arange(trial.n_frames * int(S.ANALOG_RATE_HZ / S.MARKER_RATE_HZ)) / S.ANALOG_RATE_HZ
+    t_a = np.arange(trial.n_frames * int(world.ANALOG_RATE_HZ / world.MARKER_RATE_HZ)) / world.ANALOG_RATE_HZ
     fn, fr = trial.pedal_forces(t_a)
-    analogs = np.stack([fn, fr], -1) + S.FORCE_NOISE_N * rng.standard_normal((t_a.size, 2))
-    rec = Recording(path="", marker_labels=marker_set.labels, marker_rate=S.MARKER_RATE_HZ,
-                    markers=markers, analog_labels=ANALOG_LABELS, analog_rate=S.ANALOG_RATE_HZ,
+    analogs = np.stack([fn, fr], -1) + world.FORCE_NOISE_N * rng.standard_normal((t_a.size, 2))
+    rec = Recording(path="", marker_labels=marker_set.labels, marker_rate=world.MARKER_RATE_HZ,
+                    markers=markers, analog_labels=ANALOG_LABELS, analog_rate=world.ANALOG_RATE_HZ,
                     analogs=analogs, analog_units=["N", "N"],
                     analog_descriptions=ANALOG_DESCRIPTIONS, subject=c.id)
     # truth at the marker frames
@@ -191,7 +191,7 @@ def record_session(index: int, c: Cyclist, marker_set: MarkerSet, kautz: dict, s
     _write_truth_csv(df, truth / f"{c.id}_static.csv")
     design = {}
     for k, cond in enumerate(CONDITIONS, start=2):
-        group = S.KAUTZ_GROUP["high" if cond.torque_nm > S.HIGH_TORQUE_NM else "low"]
+        group = world.KAUTZ_GROUP["high" if cond.torque_nm > world.HIGH_TORQUE_NM else "low"]
         r = rng(k)
         profile = cyclist_profile(r, group, kautz)
         trial = design_trial(c, cond, profile, r)
@@ -207,12 +207,12 @@ def record_session(index: int, c: Cyclist, marker_set: MarkerSet, kautz: dict, s
                       ankle_width=c.ankle_width, trials=tuple(trials), folder=raw)
     write_subject(subject, raw / f"{c.id}_subject.json")
     cyclist = asdict(c)
-    for name, default in (("ankle_phase", S.ANKLE_PHASE), ("ankle_range_slope", S.ANKLE_RANGE_SLOPE),
-                          ("ankle_mid_slope", S.ANKLE_MID_SLOPE)):
+    for name, default in (("ankle_phase", world.ANKLE_PHASE), ("ankle_range_slope", world.ANKLE_RANGE_SLOPE),
+                          ("ankle_mid_slope", world.ANKLE_MID_SLOPE)):
         if cyclist[name] == default:  # the default lab's truth as it was before these settings
             del cyclist[name]
     meta = {"seed": seed, "cyclist": _jsonable(cyclist),
-            "crank_centre_m": list(S.CRANK_CENTRE), "pedal_lateral_m": S.PEDAL_LATERAL_M,
+            "crank_centre_m": list(world.CRANK_CENTRE), "pedal_lateral_m": world.PEDAL_LATERAL_M,
             "markers_local_m": {k: [float(x) for x in v] for k, v in local.items()},
             "trials": design}
     write_text_atomic(truth / f"{c.id}_truth.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")

@@ -42,7 +42,7 @@ from pipelines.study.batch import Job, run_batch, study_jobs
 from pipelines.study.findings import recruitment_order
 from pipelines.study.statistics import slow_fast_ratio
 from pipelines.study.run import reference_job, rule_from_row
-from pipelines.study.simulate import reference_trial
+from pipelines.study.simulation import reference_trial
 
 #: w_meta values (w_act = 1 - w_meta): from equal weights (0.5) up to 0.99, dense near 1,
 #: where the study's constraint (metabolic share > 0.7 in every simulation) is met
@@ -116,7 +116,7 @@ def input_factors() -> tuple[dict[str, tuple], dict[str, Any], Callable | None, 
                               f"pipelines.study.robustness_inputs cannot be imported ({exc})")
     defaults = dict(getattr(ri, "INPUT_DEFAULTS", {}))
     if "nodes" in ri.INPUT_FACTORS and "nodes" not in defaults:
-        from pipelines.processing.settings import NODES
+        from pipelines.processing.pipeline_settings import NODES
         defaults["nodes"] = NODES
     return dict(ri.INPUT_FACTORS), defaults, ri.prepare_inputs, ""
 

@@ -1,6 +1,6 @@
 """Fit the plantarflexor and dorsiflexor paths of the reference model with polynomials.
 
-`python -m pipelines.refit.muscle_paths [--model ...osim] [--out model/data/muscle_paths.json]`
+`python -m pipelines.refit.path_coefficients [--model ...osim] [--out model/data/muscle_paths.json]`
 needs OpenSim (`pip install -e .[opensim]`). It samples each muscle's length with OpenSim over
 a grid of knee and ankle angles, and its moment arms as -d length / d angle by central differences
 of OpenSim's lengths; fits a polynomial to lengths and moment arms together (with one hinge term
@@ -138,13 +138,13 @@ def fit(X, L, R, degree: int, names: tuple[str, ...] = (), hinge: tuple[str, flo
     """Least squares on [lengths; moment arms] (both in m) for the polynomial of that degree and,
     with `hinge` (our coordinate name, lift-off angle rad), one hinge column (model.muscle_paths);
     the polynomial's coefficients and the hinge's (0 without one)."""
-    from model.muscle_paths import hinge as H, hinge_slope
+    from model.muscle_paths import hinge as hinge_term, hinge_slope
     exps = exponents_of(X.shape[1], degree)
     rows, rhs = [fit_design(X, exps)], [L]
     j_h = names.index(hinge[0]) if hinge else None
     x_h = X[:, j_h] - hinge[1] if hinge else None
     if hinge:
-        rows[0] = np.column_stack([rows[0], H(x_h, HINGE_WIDTH_RAD)])
+        rows[0] = np.column_stack([rows[0], hinge_term(x_h, HINGE_WIDTH_RAD)])
     for j in range(X.shape[1]):
         d = []
         for e in exps:
@@ -171,7 +171,7 @@ def errors(path, X, L, R, names):
 
 def main(argv=None) -> int:
     from model.muscle_paths import MusclePath
-    ap = argparse.ArgumentParser(prog="python -m pipelines.refit.muscle_paths", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m pipelines.refit.path_coefficients", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", type=Path, default=REFERENCE_MODEL)
     ap.add_argument("--out", type=Path, default=DATA_FILE)

@@ -18,7 +18,7 @@ created, which costs about half a second, and the conversion about a second more
 solver and its report Function are saved to `COMPILED_DIR` under a key, so another process loads
 them in milliseconds. The key (`structure_key`) is one of two:
 - for a model exactly as `model.ocp.build_model` built it with a built-in cost (its snapshot,
-  model.ocp.snapshot, unchanged by identity): what fixed that structure (m.structure_spec),
+  model.declaration.snapshot, unchanged by identity): what fixed that structure (m.structure_spec),
   the code that declares and converts it (SOLVER_CODE and all it imports), the Pyomo and CasADi versions and the Ipopt options, known
   before any conversion;
 - for anything else (a model edited after building, a user's own cost, whose closure the spec
@@ -26,7 +26,7 @@ them in milliseconds. The key (`structure_key`) is one of two:
   of objective, constraints and reported quantities) with the Ipopt options, so any change,
   however made, gives a new key.
 In a process, a model's compiled problem is reused until its snapshot changes (`compiled` in
-model.results). Ipopt's options are the reference route's (model.solver.DEFAULT_IPOPT_OPTIONS);
+solving.solution). Ipopt's options are the reference route's (solving.routes.DEFAULT_IPOPT_OPTIONS);
 CasADi's own defaults that differ from plain Ipopt are not used.
 """
 from __future__ import annotations
@@ -49,8 +49,8 @@ import pyomo
 import pyomo.environ as pyo
 from pyomo.core.expr.numvalue import native_numeric_types
 
-from model.provenance import code_digest, file_lock
-from model.solver import COMPILED_DIR, DEFAULT_IPOPT_OPTIONS
+from solving.provenance import code_digest, file_lock
+from solving.routes import COMPILED_DIR, DEFAULT_IPOPT_OPTIONS
 
 _UNARY = {"exp": ca.exp, "log": ca.log, "sin": ca.sin, "cos": ca.cos, "tan": ca.tan,
           "tanh": ca.tanh, "sqrt": ca.sqrt, "asin": ca.asin, "acos": ca.acos, "atan": ca.atan,
@@ -182,7 +182,7 @@ class CompiledProblem:
     loaded_from_disk: bool
     report: Any = None         # casadi.Function (x_report, p) -> every reported quantity
     report_variables: list = field(default_factory=list)  # Pyomo VarData, in x_report order
-    snapshot: tuple = ()       # model.ocp.snapshot of the model it was made for
+    snapshot: tuple = ()       # model.declaration.snapshot of the model it was made for
     options: dict = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
     sense: float = 1.0
@@ -235,8 +235,8 @@ def _pieces(m: pyo.ConcreteModel):
 
 
 #: the modules whose code makes a compiled solver: the problem's declaration and this conversion
-#: (what they import, with the data they read, is found: model.provenance.code_digest)
-SOLVER_CODE = ("model.ocp", "model.casadi_route")
+#: (what they import, with the data they read, is found: solving.provenance.code_digest)
+SOLVER_CODE = ("model.ocp", "solving.compiled_route")
 
 
 def model_source_hash() -> str:
@@ -247,7 +247,8 @@ def model_source_hash() -> str:
 
 def built_unedited(m: pyo.ConcreteModel) -> bool:
     """Is `m` exactly as model.ocp.build_model built it, with one of its own costs?"""
-    from model.ocp import COSTS, same_snapshot, snapshot
+    from model.declaration import same_snapshot, snapshot
+    from model.ocp import COSTS
     built = getattr(m, "built_snapshot", None)
     spec = getattr(m, "structure_spec", None)
     return (built is not None and spec is not None and getattr(m, "cost_fn", None) in COSTS.values()
@@ -282,7 +283,7 @@ def compile_model(m: pyo.ConcreteModel, options: dict | None = None,
     another process made for the same problem from `cache_dir` (None: no cache across
     processes). The key: `structure_key` if it has one (loaded without converting), else the
     converted problem's (`problem_key`: converted, then loaded if saved)."""
-    from model.ocp import snapshot
+    from model.declaration import snapshot
     from model.reporting import reported_expressions
     t0 = time.perf_counter()
     all_vars, params, constraints, objective = _pieces(m)

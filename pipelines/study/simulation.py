@@ -15,13 +15,13 @@ from pathlib import Path
 
 from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, ModelSettings
 from model.ocp import build_model, set_fibres, set_trial
-from model.results import Result, solve
+from solving.solution import Result, solve
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.processing.processed import load_trial
 from pipelines.processing.calibration import SubjectModel
 
 #: Built models of this process, one per structure (number of fibre types, cost, nodes, the
-#: settings and ankle support as model.ocp.structure_key_settings): a simulation only puts its
+#: settings and ankle support as model.declaration.structure_key_settings): a simulation only puts its
 #: fibres, cost constants, ankle support and trial into the model (model.ocp.set_fibres,
 #: set_cost_constants, set_ankle_support, set_trial), and the compiled route's solver, made with the model, is
 #: reused with it (batch workers solve many trials per process). Least recently used first.
@@ -37,9 +37,10 @@ def model_for(fibres, cost, nodes: int, ankle_support: str = "none",
     """The process's model of this structure (built at first use) with these fibres in it; the
     settings' muscle set is part of the structure."""
     from model.defaults import FIBRE_COMBINATIONS
-    from model.ocp import constants_for, set_ankle_support, set_cost_constants, structure_key_settings
+    from model.declaration import structure_key_settings
+    from model.ocp import COSTS, constants_for, set_ankle_support, set_cost_constants
     n = len(FIBRE_COMBINATIONS[fibres] if isinstance(fibres, str) else tuple(fibres))
-    key = (n, cost, nodes, *structure_key_settings(settings, cost, ankle_support))
+    key = (n, cost, nodes, *structure_key_settings(settings, cost in COSTS or cost in COSTS.values(), ankle_support))
     m = _MODELS.pop(key, None)
     if m is None:
         m = build_model(fibres, cost, nodes, ankle_support=ankle_support, settings=settings)

@@ -17,7 +17,7 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: Where `make setup` builds PyNumero's library; `PYOMO_CONFIG_DIR` overrides it.
 PROJECT_PYOMO_DIR = PROJECT_ROOT / ".pyomo"
 SETUP_COMMAND = "make setup"
-#: Where the compiled route keeps its serialised solvers (model.casadi_route), one file per model
+#: Where the compiled route keeps its serialised solvers (solving.compiled_route), one file per model
 #: structure; under data/, which git ignores. OCP_COMPILED_DIR overrides it.
 COMPILED_DIR = Path(os.environ.get("OCP_COMPILED_DIR", PROJECT_ROOT / "data" / "compiled"))
 #: The build PyNumero needs: Debian's ASL headers and library.
@@ -37,8 +37,8 @@ DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
 }
 
 
-#: The two routes from the Pyomo model to Ipopt (model.results.solve): "compiled" converts the
-#: model to CasADi once per structure (model.casadi_route); "reference" is Pyomo's cyipopt
+#: The two routes from the Pyomo model to Ipopt (solving.solution.solve): "compiled" converts the
+#: model to CasADi once per structure (solving.compiled_route); "reference" is Pyomo's cyipopt
 #: interface. The compiled route is the default because tests/test_casadi_route.py shows both
 #: reach the same optimum (relative objective difference < 1e-6) on trials of both tasks and
 #: costs. OCP_SOLVER_ROUTE overrides it.
@@ -134,7 +134,7 @@ _COMPILED_IMPORT_ERROR: list = []
 
 
 def compiled_route_error() -> str | None:
-    """None if CasADi imports in this process, else why not (then `model.results.solve` uses
+    """None if CasADi imports in this process, else why not (then `solving.solution.solve` uses
     the reference route). OpenSim 4.6 bundles its own libcasadi.so.3.7 with the same soname as
     the casadi package's, so a process that imported opensim first cannot load casadi: the
     pipelines run OpenSim in a process of its own (pipelines.runtime.own_process)."""

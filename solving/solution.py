@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 import pyomo.environ as pyo
 
-from model.ocp import same_snapshot, snapshot
+from model.declaration import same_snapshot, snapshot
 from model.reporting import evaluate_with_pyomo, reported_expressions
 
 OK_CONDITIONS = (pyo.TerminationCondition.optimal, pyo.TerminationCondition.locallyOptimal)
@@ -57,7 +57,7 @@ def read_solution(m: pyo.ConcreteModel, cp=None) -> tuple[pd.DataFrame, dict[str
     """The solution as a tidy table, one row per node (SI units, names carry them), and the
     cost terms: every quantity the model reports (model.reporting) evaluated from its own
     components at the current variable and Param values, by the compiled problem `cp`'s report
-    Function (model.casadi_route) or, without one, by Pyomo's evaluation. Beside them only the
+    Function (solving.compiled_route) or, without one, by Pyomo's evaluation. Beside them only the
     recording: time and the inverse-dynamics ankle torque the trial was processed to."""
     layout, term_parts, flat = reported_expressions(m)
     values = cp.evaluate_report() if cp is not None else np.array(evaluate_with_pyomo(flat))
@@ -86,7 +86,7 @@ def shares_of(terms: dict[str, float], m: pyo.ConcreteModel) -> dict[str, float]
 
 def _solve_reference(m: pyo.ConcreteModel, options: dict | None) -> tuple[str, str, int, None]:
     """Pyomo -> PyNumero's ASL -> cyipopt -> Ipopt."""
-    from model.solver import make_solver
+    from solving.routes import make_solver
     iterations = [0]
 
     def count(nlp, alg_mod, iter_count, obj_value, inf_pr, inf_du, mu, d_norm,
@@ -106,10 +106,10 @@ def _solve_reference(m: pyo.ConcreteModel, options: dict | None) -> tuple[str, s
 
 
 def compiled(m: pyo.ConcreteModel, options: dict | None = None):
-    """The model's compiled problem (model.casadi_route), made once per model and Ipopt options
-    and made again if the model was edited since (model.ocp.snapshot: a component added,
+    """The model's compiled problem (solving.compiled_route), made once per model and Ipopt options
+    and made again if the model was edited since (model.declaration.snapshot: a component added,
     removed or (de)activated, an expression replaced, another reported series)."""
-    from model.casadi_route import compile_model
+    from solving.compiled_route import compile_model
     cache = m.__dict__.setdefault("_compiled", {})
     key = repr(sorted((options or {}).items()))
     cp = cache.get(key)
@@ -120,19 +120,19 @@ def compiled(m: pyo.ConcreteModel, options: dict | None = None):
 
 def _solve_compiled(m: pyo.ConcreteModel, options: dict | None):
     """Pyomo -> CasADi -> CasADi's Ipopt, from the model's current Params and variable values."""
-    from model.casadi_route import solve_compiled
+    from solving.compiled_route import solve_compiled
     cp = compiled(m, options)
     status, message, iterations, _ = solve_compiled(cp)
     return status, message, iterations, cp
 
 
 def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None = None) -> Result:
-    """Solve with Ipopt (model.solver.DEFAULT_IPOPT_OPTIONS, updated by `options`) through
+    """Solve with Ipopt (solving.routes.DEFAULT_IPOPT_OPTIONS, updated by `options`) through
     `route`: "compiled" (CasADi, built once per model and reused for every trial put into it by
     model.ocp.set_trial) or "reference" (cyipopt through PyNumero's ASL); default
-    model.solver.default_route(). Both routes report a failure the same way: status "failed"
+    solving.routes.default_route(). Both routes report a failure the same way: status "failed"
     with Ipopt's message; an exception while solving is status "error" with its traceback)."""
-    from model.solver import compiled_route_error, default_route
+    from solving.routes import compiled_route_error, default_route
     route = route or default_route()
     run = {"compiled": _solve_compiled, "reference": _solve_reference}.get(route)
     if run is None:
