@@ -15,32 +15,70 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
+from model.defaults import ModelSettings
+from model.muscle_sets import MuscleSetError
 from pipelines import REPOSITORY
 from pipelines.runtime.executor import add_scheduler_option, executor_note
 from pipelines.runtime.stage_cache import Stage, stamp_path
+from pipelines.study.model_options import add_model_options, settings_from
+from pipelines.study.run import StudyResult
 
-StageFn = tuple[str, Callable[[argparse.Namespace], None]]
+
+@dataclass(frozen=True)
+class Options:
+    """What the command line asked for, resolved (`options_from`)."""
+
+    out: Path
+    raw: Path
+    truth: Path
+    processed: Path
+    real_cyclist: Path | None
+    seed: int
+    cache: Path
+    jobs: int | None
+    scheduler: str | None
+    only: list[str] | None
+    settings: ModelSettings
+    allow: tuple[str, ...]
+    benchmark: bool
+    rotate_lab: bool
+
+
+@dataclass
+class RunLog:
+    """What the stages found as they ran: the problems to report, the stages reused, the
+    study's result and the figures drawn from it."""
+
+    problems: list[str] = field(default_factory=list)
+    reused: set[str] = field(default_factory=set)
+    study: StudyResult | None = None
+    figures: list[Path] = field(default_factory=list)
+    failed_figures: dict[str, str] = field(default_factory=dict)
+
+
+StageFn = tuple[str, Callable[[Options, RunLog], None]]
 #: the stage modules a stage runs (what they import is found by pipelines.runtime.stage_cache)
 PROCESSING_CODE = ("pipelines.processing.process", "pipelines.processing.opensim_cyclist",
                    "pipelines.study.velocity_at_peak_force")
 VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.record", "pipelines.figures.virtual_lab")
 FIGURES_CODE = ("pipelines.figures.paper",)
-RESULTS_CODE = ("pipelines.study.run", "pipelines.figures.results", "pipelines.figures.real_cyclist")
+RESULT_FIGURES_CODE = ("pipelines.figures.results", "pipelines.figures.real_cyclist")
 
 
-def _reused(args: argparse.Namespace, stage: str, record: dict) -> None:
+def _reused(log: RunLog, stage: str, record: dict) -> None:
     """A stage whose stamp matched: say so, and report again the problems it found when it ran."""
-    args.reused.add(stage)
+    log.reused.add(stage)
     print("  (up to date: inputs, code and options unchanged; outputs as written)")
     for line in record.get("lines", []):
         print(line)
-    args.problems += record.get("problems", [])
+    log.problems += record.get("problems", [])
 
 
-def _virtual_lab_stage(args: argparse.Namespace) -> Stage:
+def _virtual_lab_stage(args: Options) -> Stage:
     from pipelines.recordings.reference_data import reference_dir
     return Stage("virtual lab", stamp_path(args.out / "figures", "virtual_lab"),
                  inputs=[args.raw, args.truth, reference_dir()], code=VIRTUAL_LAB_CODE,
@@ -48,13 +86,13 @@ def _virtual_lab_stage(args: argparse.Namespace) -> Stage:
                           "figures": str(args.out / "figures")})
 
 
-def _virtual_lab(args: argparse.Namespace) -> None:
+def _virtual_lab(args: Options, log: RunLog) -> None:
     """Record the cohort if data/raw needs it, and draw the lab's figures; reused when the
     recordings, the truth, the lab's code and the seed are those of the last run."""
     stage = _virtual_lab_stage(args)
     record = stage.up_to_date()
     if record is not None:
-        return _reused(args, "virtual lab", record)
+        return _reused(log, "virtual lab", record)
     stage.begin()
     from pipelines.virtual_lab.record import record_cohort, stale_lab_recordings
     stale = stale_lab_recordings(args.raw, args.seed)
@@ -75,7 +113,7 @@ def _virtual_lab(args: argparse.Namespace) -> None:
     stage.done(paths)
 
 
-def _processing_stage(args: argparse.Namespace) -> Stage:
+def _processing_stage(args: Options) -> Stage:
     """Processing's inputs: the recordings, the lab's truth (validation), the reference data (the
     reference model, the real cyclist) and the real cyclist's folder; its options as given."""
     from pipelines.recordings.reference_data import reference_dir
@@ -87,25 +125,25 @@ def _processing_stage(args: argparse.Namespace) -> Stage:
                           "real_cyclist": str(args.real_cyclist)})
 
 
-def _process(args: argparse.Namespace) -> None:
+def _process(args: Options, log: RunLog) -> None:
     """Process the recordings and the real cyclist; reused (nothing rewritten) when the stamp
     matches, reporting the trials that failed when it ran."""
     stage = _processing_stage(args)
     record = stage.up_to_date()
     if record is not None:
-        return _reused(args, "processing", record)
+        return _reused(log, "processing", record)
     stage.begin()
-    problems_before = len(args.problems)
+    problems_before = len(log.problems)
     validation = args.out / "results" / "pipeline_validation.csv"
     velocity = args.out / "results" / "velocity_at_peak_force.csv"
-    failed = _process_recordings(args, validation, velocity)
+    failed = _process_recordings(args, log, validation, velocity)
     # what a reuse reports again: the same problems, with the trials that failed and why
     lines = [f"  FAILED {name}: {why}" for name, why in failed.items()]
     stage.done([args.processed, validation, velocity],
-               {"problems": args.problems[problems_before:], "lines": lines, "failed": failed})
+               {"problems": log.problems[problems_before:], "lines": lines, "failed": failed})
 
 
-def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Path) -> dict[str, str]:
+def _process_recordings(args: Options, log: RunLog, validation: Path, velocity: Path) -> dict[str, str]:
     """Processing proper: the cohort here, the real cyclist beside it in a process of its own
     (it runs OpenSim); then the velocity table of every processed trial. Returns the trials
     that failed (name: why), the real cyclist's too."""
@@ -119,10 +157,10 @@ def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Pa
     real = _start_real_cyclist(args)
     try:
         if process(argv) != 0:
-            args.problems.append("processing: some trials failed (listed above)")
+            log.problems.append("processing: some trials failed (listed above)")
             print("  some trials failed (listed above); the rest goes on")
     finally:  # the real cyclist's folder is whole before anything reads data/processed
-        real_failed = _finish_real_cyclist(args, real)
+        real_failed = _finish_real_cyclist(log, real)
     if any(args.processed.glob("*/*.csv")):
         from pipelines.study.velocity_at_peak_force import write_velocity_table
         write_velocity_table(args.processed, velocity)
@@ -132,7 +170,7 @@ def _process_recordings(args: argparse.Namespace, validation: Path, velocity: Pa
     return failed | real_failed
 
 
-def _start_real_cyclist(args: argparse.Namespace):
+def _start_real_cyclist(args: Options):
     """The real cyclist (reference_data/wilkinson-seated-sprint, OpenSim route) beside the cohort,
     unless --raw already holds a cyclist of that id: (id, folder, Future of its Report) or None."""
     import json
@@ -152,7 +190,7 @@ def _start_real_cyclist(args: argparse.Namespace):
     return sid, folder, start_in_own_process(process_cyclist_folder, Path(folder), args.processed, options)
 
 
-def _finish_real_cyclist(args: argparse.Namespace, started) -> dict[str, str]:
+def _finish_real_cyclist(log: RunLog, started) -> dict[str, str]:
     """Wait for the real cyclist; its failed trials (name: why)."""
     if started is None:
         return {}
@@ -166,17 +204,17 @@ def _finish_real_cyclist(args: argparse.Namespace, started) -> dict[str, str]:
     print(f"  the real cyclist {sid} ({folder}): {n} trials processed"
           + (f", {len(failed)} failed (above)" if failed else ""))
     if failed:
-        args.problems.append(f"the real cyclist {sid}: {len(failed)} trials failed (listed above)")
+        log.problems.append(f"the real cyclist {sid}: {len(failed)} trials failed (listed above)")
     return failed
 
 
-def _figure_stage(args: argparse.Namespace, name: str) -> Stage:
+def _figure_stage(args: Options, name: str) -> Stage:
     inputs = {"fig1": [], "fig3": [args.processed]}[name]
     return Stage(name, stamp_path(args.out / "figures", name), inputs=inputs, code=FIGURES_CODE,
                  options={"figures": str(args.out / "figures"), "processed": str(args.processed)})
 
 
-def _figures(args: argparse.Namespace) -> None:
+def _figures(args: Options, log: RunLog) -> None:
     """Figure 1 (the model's curves) and Figure 3 (the processed trials), each reused when its
     stamp matches. The rest come from the batch."""
     fresh = 0
@@ -191,23 +229,24 @@ def _figures(args: argparse.Namespace) -> None:
             from pipelines.figures.paper import FIGURES  # matplotlib: only when drawing
             paths = FIGURES[name](args.out / "figures", args.processed)
         except Exception as exc:  # noqa: BLE001 - a figure that fails is reported, the rest go on
-            args.problems.append(f"figure {name}: {type(exc).__name__}: {exc}")
+            log.problems.append(f"figure {name}: {type(exc).__name__}: {exc}")
             print(f"  figure {name} failed: {type(exc).__name__}: {exc}")
             continue
         for path in paths:
             print(f"  wrote {path}")
         stage.done(paths)
     if fresh == 2:
-        args.reused.add("figures")
+        log.reused.add("figures")
 
 
-def _study(args: argparse.Namespace) -> None:
-    """The batch (cached per simulation), then statistics and figures 2 and 4-7, reused when
-    simulations.csv, the results' time series, the processed trials and their code are unchanged."""
-    from pipelines.study.run import run_simulations
-    sims, rows, batch, scaling = run_simulations(args.processed, args.out, args.cache, args.jobs, args.only,
-                                                 settings=args.settings, scheduler=args.scheduler)
-    by_id = {r["sim_id"]: r for r in rows}
+def _study(args: Options, log: RunLog) -> None:
+    """The study (pipelines.study.run.run_study: the batch, cached per simulation, and its
+    tables), then figures 2 and 4-7 and the real cyclist's, reused when simulations.csv, the
+    results' time series, the processed trials and the figures' code are unchanged."""
+    from pipelines.study.run import run_study
+    study = run_study(args.processed, args.out, args.cache, args.jobs, args.only,
+                      settings=args.settings, scheduler=args.scheduler)
+    sims, batch = study.sims, study.batch
     extra = batch["solved"] + batch["cached"] - len(sims)  # the scaling rule's references of other sets
     print(f"  {len(sims)} simulations" + (f" and {extra} scaling-rule reference{'s' * (extra > 1)}" if extra > 0 else "")
           + f": {batch['solved']} solved, {batch['cached']} from the cache, "
@@ -215,44 +254,36 @@ def _study(args: argparse.Namespace) -> None:
     for r in sims[sims.status == "error"].itertuples():  # tracebacks: paper/REPORT.md
         print(f"  error in {r.sim_id}: {r.message}")
     if (sims.status != "optimal").any():
-        args.problems.append(f"simulations: {(sims.status != 'optimal').sum()} failed")
-    tables, figures, failed_figures = _study_results(args, sims, rows, by_id)
-    if batch["solved"] == 0 and "results" in args.reused:  # nothing solved, nothing redrawn
-        args.reused.add("simulations")
-    args.study = {"sims": sims, **tables, "batch": batch, "scaling": scaling,
-                  "settings": scaling["settings"], "figures": figures, "failed_figures": failed_figures}
-    for name, why in failed_figures.items():
+        log.problems.append(f"simulations: {(sims.status != 'optimal').sum()} failed")
+    log.study = study
+    log.figures, log.failed_figures, figures_reused = _result_figures(args, study)
+    if batch["solved"] == 0 and study.statistics_reused and figures_reused:  # nothing solved, nothing redrawn
+        log.reused.add("simulations")
+    for name, why in log.failed_figures.items():
         print(f"  figure {name} failed: {why}")
-        args.problems.append(f"figure {name}: {why}")
+        log.problems.append(f"figure {name}: {why}")
 
 
-def _study_results(args: argparse.Namespace, sims, rows: list[dict], by_id: dict) -> tuple[dict, list, dict]:
-    """Statistics and result figures, or what the last run made of the same results (Table 1 and
-    its statistics kept exactly, pickled beside the stamp)."""
-    import pickle
-    series = [Path(r["series_file"]) for r in rows if r.get("series_file")]
-    stage = Stage("results", stamp_path(args.out, "results"),
+def _result_figures(args: Options, study: StudyResult) -> tuple[list[Path], dict[str, str], bool]:
+    """The figures of the study's results, or those the last run drew from the same results:
+    (paths, {figure: why it failed}, reused)."""
+    series = [Path(r["series_file"]) for r in study.rows.values() if r.get("series_file")]
+    stage = Stage("result figures", stamp_path(args.out / "figures", "results"),
                   inputs=[args.out / "results" / "simulations.csv", args.processed, *series],
-                  code=RESULTS_CODE, options={"out": str(args.out), "processed": str(args.processed)})
-    tables_file = args.out / ".stamp-results-tables.pickle"
+                  code=RESULT_FIGURES_CODE, options={"out": str(args.out), "processed": str(args.processed)})
     record = stage.up_to_date()
     if record is not None:
-        print("  statistics and result figures up to date")
-        args.reused.add("results")
-        return pickle.loads(tables_file.read_bytes()), [Path(p) for p in record["figures"]], {}
+        print("  result figures up to date")
+        return [Path(p) for p in record["figures"]], {}, True
     stage.begin()
     from pipelines.figures.results import study_figures
-    from pipelines.runtime.atomic import write_atomic
-    from pipelines.study.run import study_statistics
-    tables = study_statistics(sims, args.out)
-    figures, failed = study_figures(sims, by_id, args.processed, args.out)
+    figures, failed = study_figures(study, args.processed, args.out)
     if not failed:  # a figure that failed is tried again next time
-        write_atomic(tables_file, lambda p: p.write_bytes(pickle.dumps(tables)))
-        stage.done([args.out / "tables", tables_file, *figures], {"figures": [str(p) for p in figures]})
-    return tables, figures, failed
+        stage.done(figures, {"figures": [str(p) for p in figures]})
+    return figures, failed, False
 
 
-def _benchmark(args: argparse.Namespace) -> None:
+def _benchmark(args: Options, log: RunLog) -> None:
     """bench/simulation.py, a script of its own (it times a warm process)."""
     import importlib.util
     import subprocess
@@ -263,7 +294,7 @@ def _benchmark(args: argparse.Namespace) -> None:
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)  # its top level imports nothing heavy
         if module.current(argv):  # asked here: a process costs more than the answer
-            args.reused.add("benchmark")
+            log.reused.add("benchmark")
             print(f"  {argv[-1]} is current (same code and trials): not measured again")
             return
         subprocess.run([sys.executable, str(bench), *argv, "--if-stale"], check=True)
@@ -281,6 +312,24 @@ STAGES: list[StageFn] = [("virtual lab", _virtual_lab), ("processing", _process)
 #: with --benchmark: bench/simulation.py after the study (not part of the study itself; the
 #: report quotes paper/results/bench_simulation.csv whenever it exists)
 BENCHMARK_STAGE: StageFn = ("benchmark", _benchmark)
+
+
+def options_from(ns: argparse.Namespace) -> Options:
+    """The command line's options resolved: the model's settings (raises MuscleSetError for a bad
+    --muscles), the processed folder (another --raw must not mix with the cohort's processed
+    trials) and the real cyclist (the reference data's with the default --raw; 'none' leaves it
+    out)."""
+    default_raw = ns.raw == Path("data/raw")
+    processed = ns.processed or (Path("data/processed") if default_raw else ns.out / "processed")
+    real = ns.real_cyclist
+    if real is None and default_raw:
+        from pipelines.recordings.reference_data import real_cyclist_dir
+        real = real_cyclist_dir()
+    real = None if real is None or str(real).lower() == "none" else Path(real)
+    return Options(out=ns.out, raw=ns.raw, truth=ns.truth, processed=processed, real_cyclist=real,
+                   seed=ns.seed, cache=ns.cache, jobs=ns.jobs, scheduler=ns.scheduler, only=ns.only,
+                   settings=settings_from(ns), allow=tuple(ns.allow), benchmark=ns.benchmark,
+                   rotate_lab=ns.rotate_lab)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -305,8 +354,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_scheduler_option(ap)
     ap.add_argument("--only", nargs="*", default=None,
                     help="a subset of the batch: cyclist, condition, fibres, cost or task terms")
-    from pipelines.study.simulation import add_muscles_option
-    add_muscles_option(ap)
+    add_model_options(ap)
     ap.add_argument("--allow", action="append", default=[], metavar="CHECK",
                     help="override a plausibility check of the processing on purpose (repeatable; "
                     "the report lists it; docs/bad-input.md)")
@@ -315,57 +363,46 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "paper/results/bench_simulation.csv, quoted by the report)")
     ap.add_argument("--rotate-lab", action="store_true",
                     help="rotate recordings whose lab frame is not x forward / y up into it")
-    args = ap.parse_args(argv)
-    from dataclasses import replace
-    from model.defaults import DEFAULT_SETTINGS, muscle_set
-    from model.muscle_sets import MuscleSetError
     try:
-        args.settings = replace(DEFAULT_SETTINGS, muscles=muscle_set(args.muscles))
+        args = options_from(ap.parse_args(argv))
     except MuscleSetError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    default_raw = args.raw == Path("data/raw")
-    if args.processed is None:  # another --raw must not mix with the cohort's processed trials
-        args.processed = Path("data/processed") if default_raw else args.out / "processed"
-    if args.real_cyclist is None and default_raw:
-        from pipelines.recordings.reference_data import real_cyclist_dir
-        args.real_cyclist = real_cyclist_dir()
-    args.real_cyclist = None if str(args.real_cyclist).lower() == "none" else args.real_cyclist
     if _check_setup() != 0:
         return 1
-    args.problems, args.study, args.reused = [], None, set()
+    log = RunLog()
     timings: list[tuple[str, float]] = []
     try:
         for name, run in STAGES + ([BENCHMARK_STAGE] if args.benchmark else []):
             print(f"[{name}]")
             t0 = time.perf_counter()
             try:
-                run(args)
+                run(args, log)
             except KeyboardInterrupt:
                 raise
             except Exception as exc:  # noqa: BLE001 - a stage that fails is reported, the rest go on
-                args.problems.append(f"stage {name}: {type(exc).__name__}: {exc}")
+                log.problems.append(f"stage {name}: {type(exc).__name__}: {exc}")
                 print(f"  stage {name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             timings.append((name, time.perf_counter() - t0))
-        if args.study is not None:
+        if log.study is not None:
             from pipelines.report.write import write_report
             try:
-                report = write_report(args.out, args.study, dict(timings), args.processed,
-                                      args.out / "results" / "pipeline_validation.csv")
+                report = write_report(args.out, log.study, dict(timings), args.processed,
+                                      args.out / "results" / "pipeline_validation.csv", log.failed_figures)
                 print(f"\nreport: {report}")
             except Exception as exc:  # noqa: BLE001
-                args.problems.append(f"report: {type(exc).__name__}: {exc}")
+                log.problems.append(f"report: {type(exc).__name__}: {exc}")
     except KeyboardInterrupt:
         print("\ninterrupted: stopped the batch; finished simulations stay cached, nothing of "
               "the interrupted ones was kept", file=sys.stderr)
         return 130
     print("\ntime per stage:")
     for name, seconds in timings:
-        print(f"  {name:<14s} {seconds:8.2f} s" + ("  (up to date)" if name in args.reused else ""))
+        print(f"  {name:<14s} {seconds:8.2f} s" + ("  (up to date)" if name in log.reused else ""))
     print(f"  {'total':<14s} {sum(s for _, s in timings):8.2f} s")
-    for p in args.problems:
+    for p in log.problems:
         print(f"PROBLEM {p}", file=sys.stderr)
-    return 1 if args.problems else 0
+    return 1 if log.problems else 0
 
 
 if __name__ == "__main__":

@@ -7,7 +7,9 @@ import sys
 from pathlib import Path
 
 from pipelines.figures.results import robustness_figure
+from model.muscle_sets import MuscleSetError
 from pipelines.runtime.executor import add_scheduler_option
+from pipelines.study.model_options import add_model_options, settings_from
 from pipelines.study.robustness_sweeps import __doc__ as ROBUSTNESS_DOC, all_factors, run_robustness
 
 
@@ -21,6 +23,7 @@ def main(argv=None) -> int:
                     help="where the input variants are recorded and processed")
     ap.add_argument("--jobs", type=int, default=None, help="workers (default: all cores)")
     add_scheduler_option(ap)
+    add_model_options(ap)
     ap.add_argument("--factors", nargs="*", default=None, help="a subset of the sweeps (default all)")
     ap.add_argument("--map", action="store_true",
                     help="the movement map instead of the sweeps: the ratio over the ankle's range and "
@@ -29,12 +32,17 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="a reduced sweep for testing: two values of one factor, one cyclist, one condition")
     args = ap.parse_args(argv)
+    try:
+        settings = settings_from(args)
+    except MuscleSetError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if not any(args.processed.glob("*/*.csv")):
         print(f"error: {args.processed} holds no processed trials; run `python -m pipelines.reproduce` "
               "(or pipelines.processing.process) first", file=sys.stderr)
         return 2
     if args.map:
-        return _movement_map(args)
+        return _movement_map(args, settings)
     known = all_factors()
     bad = [f for f in args.factors or [] if f not in known]
     if bad:
@@ -42,7 +50,7 @@ def main(argv=None) -> int:
         return 2
     try:
         res = run_robustness(args.processed, args.out, args.cache, args.inputs, args.factors, args.jobs,
-                             args.scheduler, args.quick)
+                             args.scheduler, args.quick, settings=settings)
     except KeyboardInterrupt:
         print("interrupted: finished simulations stay cached", file=sys.stderr)
         return 130
@@ -60,12 +68,12 @@ def main(argv=None) -> int:
     return 1 if res["runs"]["failed_sweeps"] else 0
 
 
-def _movement_map(args) -> int:
+def _movement_map(args, settings) -> int:
     from pipelines.figures.movement_map import movement_map_figure
     from pipelines.study.movement_sweep import run_map_standalone
     try:
         res = run_map_standalone(args.processed, args.out, args.cache, args.inputs, args.jobs,
-                                 args.scheduler, args.quick)
+                                 args.scheduler, args.quick, settings=settings)
     except KeyboardInterrupt:
         print("interrupted: finished simulations stay cached", file=sys.stderr)
         return 130

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import replace
 from pathlib import Path
 
-from model.defaults import DEFAULT_SETTINGS, REFERENCE_SIMULATION, STUDY_MUSCLES, ModelSettings, muscle_set
+from model.defaults import REFERENCE_SIMULATION, STUDY_MUSCLES, ModelSettings
 from model.muscle_sets import MuscleSetError
 from solving.routes import SOLVER_ROUTES
-from pipelines.study.simulation import add_muscles_option, reference_trial, simulate, write_result
+from pipelines.study.model_options import add_model_options, settings_from
+from pipelines.study.simulation import reference_trial, simulate, write_result
 
 
 def by_the_scaling_rule(processed: Path, settings: ModelSettings, seed: int = 0) -> ModelSettings:
@@ -45,14 +45,14 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the random initial guess")
     ap.add_argument("--processed", type=Path, default=Path("data/processed"))
     ap.add_argument("--out", type=Path, default=Path("data/simulations"))
-    add_muscles_option(ap)
+    add_model_options(ap)
     ap.add_argument("--max-iter", type=int, default=None, help="Ipopt's iteration limit")
     ap.add_argument("--solver-route", choices=SOLVER_ROUTES, default=None,
                     help="compiled (CasADi, the default) or reference (cyipopt); "
                          "OCP_SOLVER_ROUTE sets the default")
     args = ap.parse_args(argv)
     try:
-        settings = replace(DEFAULT_SETTINGS, muscles=muscle_set(args.muscles))
+        settings = settings_from(args)
         if args.cost != "act" and settings.resolved().cost_constants.s_meta is None:
             try:
                 settings = by_the_scaling_rule(args.processed, settings, args.seed)

@@ -409,9 +409,9 @@ def test_a_stage_that_raises_is_reported_and_the_run_goes_on(monkeypatch, capsys
     import pipelines.reproduce as reproduce
     ran = []
 
-    def boom(args):
+    def boom(options, log):
         raise IndexError("list index out of range")
-    monkeypatch.setattr(reproduce, "STAGES", [("boom", boom), ("after", lambda args: ran.append(1))])
+    monkeypatch.setattr(reproduce, "STAGES", [("boom", boom), ("after", lambda options, log: ran.append(1))])
     rc = reproduce.main(["--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert rc == 1 and ran == [1]

@@ -29,7 +29,7 @@ META = {s for s in ALL if s.endswith("_meta")}
 #: (what is edited, file, text, replacement, the simulations whose problem it changes)
 EDITS = [
     ("a curve constant", "model/defaults.py", "    gamma: float = 0.45", "    gamma: float = 0.5", ALL),
-    ("the ankle-support decision", "pipelines/processing/ankle_capacity.py", None,
+    ("the ankle-support decision", "pipelines/study/simulation.py", None,
      '\n\ndef ankle_support_for(trial, fibres, muscles=STUDY_MUSCLES) -> str:  # edited\n    return "reserve"\n', ALL),
     ("the calibration", "pipelines/processing/calibration.py",
      "    return {n: fr * subject.mass for n, fr in fractions.items()}",

@@ -60,7 +60,9 @@ def test_the_simulate_command_exits_non_zero_on_an_error(virtual_lab, tmp_path, 
 def test_the_report_lists_errors_with_their_traceback(tmp_path):
     import pandas as pd
 
+    from model.defaults import DEFAULT_SETTINGS
     from pipelines.report.write import write_report
+    from pipelines.study.run import StudyResult
     from pipelines.study.statistics import ratio_table, simulations_table, table1
     from test_statistics import _constructed_study
 
@@ -71,9 +73,9 @@ def test_the_report_lists_errors_with_their_traceback(tmp_path):
                  "traceback": trace})
     sims = simulations_table(rows, tmp_path / "processed")
     ratios = ratio_table(sims)
-    study = {"sims": sims, "ratios": ratios, "table1": table1(ratios), "stats": pd.DataFrame(), "figures": [],
-             "failed_figures": {}, "batch": {"solved": 0, "cached": len(rows), "wall_s": 0.0, "workers": 1},
-             "seconds": {"batch": 0.0, "statistics": 0.0, "figures": 0.0}}
+    study = StudyResult(sims=sims, rows={}, batch={"solved": 0, "cached": len(rows), "wall_s": 0.0, "workers": 1},
+                        scaling={}, settings=DEFAULT_SETTINGS, ratios=ratios, table1=table1(ratios),
+                        stats=pd.DataFrame())
     text = write_report(tmp_path / "paper", study, {"simulations": 1.0}, tmp_path / "processed").read_text()
     assert "0 failed to converge, 1 raised an error" in text
     assert "raised an error" in text and 'File "ocp.py", line 1, in build' in text

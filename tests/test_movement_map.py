@@ -8,7 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipelines.study.movement_sweep import ankle_timing, map_section
+from pipelines.report.movement_map_section import map_section
+from pipelines.study.movement_sweep import ankle_timing
 from pipelines.virtual_lab.cohort import LabOverrides
 from pipelines.virtual_lab.kinematics import measured_ankle_shape
 from pipelines.virtual_lab.record import record_cohort

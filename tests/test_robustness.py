@@ -92,7 +92,7 @@ def sweep_cache(tmp_path_factory):
 
 @pytest.mark.slow
 def test_a_reduced_sweep_through_the_executor(virtual_lab, run_quick, tmp_path):
-    from pipelines.study.findings import findings_section
+    from pipelines.report.robustness_section import findings_section
     processed = virtual_lab[0] / "processed"
     # a cache of its own for each executor: every one solves
     runs = run_quick(processed, tmp_path / "paper", tmp_path / "cache", tmp_path / "inputs")

@@ -2,7 +2,7 @@
 files' bytes, its code (the modules it imports, directly or not) and its options are those of
 the run that stamped it, and its outputs are as that run wrote them; a stage that crashed is not
 up to date; a reused processing stage reports the trials that failed when it ran."""
-import argparse
+from dataclasses import replace
 import shutil
 from pathlib import Path
 
@@ -114,23 +114,27 @@ def test_a_removed_output_reruns(tmp_path, project):
 
 def test_the_stages_code_includes_what_a_user_edits():
     """Processing settings, figure functions and the statistics are part of the stamps' code."""
-    from pipelines.reproduce import FIGURES_CODE, PROCESSING_CODE, RESULTS_CODE, VIRTUAL_LAB_CODE
+    from pipelines.reproduce import FIGURES_CODE, PROCESSING_CODE, RESULT_FIGURES_CODE, VIRTUAL_LAB_CODE
+    from pipelines.study.run import STATISTICS_CODE
     rel = lambda mods: {p.relative_to(PROJECT_ROOT).as_posix() for p in code_files(mods)}  # noqa: E731
     assert {"pipelines/processing/pipeline_settings.py", "pipelines/processing/calibration.py",
             "pipelines/recordings/markersets/virtual_lab.toml", "pipelines/processing/opensim_cyclist.py"} <= rel(PROCESSING_CODE)
     assert "pipelines/figures/paper.py" in rel(FIGURES_CODE)
-    assert {"pipelines/figures/results.py", "pipelines/study/statistics.py", "pipelines/figures/real_cyclist.py"} <= rel(RESULTS_CODE)
+    assert {"pipelines/figures/results.py", "pipelines/figures/real_cyclist.py"} <= rel(RESULT_FIGURES_CODE)
+    assert "pipelines/study/statistics.py" in rel(STATISTICS_CODE)
     assert {"pipelines/virtual_lab/session.py", "pipelines/figures/virtual_lab.py",
             "pipelines/virtual_lab/data/measured_kinematics.json"} <= rel(VIRTUAL_LAB_CODE)
 
 
-from pipelines.reproduce import _processing_stage  # noqa: E402
+from pipelines.reproduce import Options, RunLog, _processing_stage  # noqa: E402
 
 
-def _args(root: Path, raw: Path) -> argparse.Namespace:
-    return argparse.Namespace(raw=raw, truth=root / "truth", processed=root / "processed2",
-                              out=root / "paper", allow=[], rotate_lab=False, real_cyclist=None,
-                              problems=[], reused=set())
+def _args(root: Path, raw: Path, **changes) -> Options:
+    from model.defaults import DEFAULT_SETTINGS
+    options = Options(out=root / "paper", raw=raw, truth=root / "truth", processed=root / "processed2",
+                      real_cyclist=None, seed=0, cache=root / "cache", jobs=None, scheduler=None, only=None,
+                      settings=DEFAULT_SETTINGS, allow=(), benchmark=False, rotate_lab=False)
+    return replace(options, **changes)
 
 
 @pytest.mark.slow
@@ -143,19 +147,17 @@ def test_a_reused_processing_stage_reports_its_failed_trials(virtual_lab, tmp_pa
     shutil.copytree(root / "raw", raw)
     damaged = raw / "C02" / "C02_80rpm_14Nm.c3d"
     damaged.write_bytes(damaged.read_bytes()[:2000])
-    args = _args(tmp_path, raw)
-    args.truth = root / "truth"
-    _process(args)
+    args, log = _args(tmp_path, raw, truth=root / "truth"), RunLog()
+    _process(args, log)
     first = capsys.readouterr()
-    assert "C02_80rpm_14Nm" in first.err and args.problems and "processing" not in args.reused
+    assert "C02_80rpm_14Nm" in first.err and log.problems and "processing" not in log.reused
     files = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in args.processed.rglob("*") if p.is_file()}
 
-    again = _args(tmp_path, raw)
-    again.truth = root / "truth"
-    _process(again)
+    again, again_log = _args(tmp_path, raw, truth=root / "truth"), RunLog()
+    _process(again, again_log)
     out = capsys.readouterr().out
-    assert "processing" in again.reused and "up to date" in out
-    assert again.problems == args.problems
+    assert "processing" in again_log.reused and "up to date" in out
+    assert again_log.problems == log.problems
     assert "FAILED C02_80rpm_14Nm:" in out
     assert {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in args.processed.rglob("*") if p.is_file()} == files
 
@@ -170,8 +172,8 @@ def test_processing_options_are_part_of_its_stamp(tmp_path):
     args = _args(tmp_path, raw)
     _processing_stage(args).done([])
     assert _processing_stage(args).up_to_date() is not None
-    for option, value in (("allow", ["cadence"]), ("rotate_lab", True), ("processed", tmp_path / "elsewhere")):
-        assert _processing_stage(argparse.Namespace(**{**vars(args), option: value})).up_to_date() is None, option
+    for option, value in (("allow", ("cadence",)), ("rotate_lab", True), ("processed", tmp_path / "elsewhere")):
+        assert _processing_stage(replace(args, **{option: value})).up_to_date() is None, option
 
 
 # --- the solver-chain check, stamped ---------------------------------------------------------------

@@ -7,7 +7,8 @@ import pytest
 
 from model.defaults import GASMED
 from model.muscle_tendon_unit import fibre_velocity
-from pipelines.study.velocity_at_peak_force import report_lines, velocity_table
+from pipelines.report.velocity_section import report_lines
+from pipelines.study.velocity_at_peak_force import velocity_table
 
 
 def _write_trial(folder, subject, trial, peak_node, n=50):

@@ -137,10 +137,9 @@ def fig3(out_dir: Path = DEFAULT_OUT, processed: Path | None = None) -> list[Pat
 def _isometric_trial(processed: Path) -> str:
     """The first processed trial (by path) that is not pedalling, found from the trials'
     metadata alone (reading every trial's grid cost more than the rest of Figure 4's data)."""
-    import json
-    for csv in sorted(Path(processed).glob("*/*.csv")):
-        meta = csv.with_suffix(".json")
-        if meta.is_file() and json.loads(meta.read_text()).get("task") != "pedalling":
+    from pipelines.processing.processed import trial_metas
+    for csv, meta in trial_metas(processed):
+        if meta.get("task") != "pedalling":
             return csv.stem
     raise FileNotFoundError(f"{processed}: no processed isometric trial; run python -m pipelines.processing")
 

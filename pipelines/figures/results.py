@@ -262,26 +262,18 @@ ROBUSTNESS_CONDITIONS = {"60rpm_13Nm": "#E69F00", "140rpm_13Nm": "#56B4E9"}
 ROBUSTNESS_COST_STYLE = {"meta": "-", "act": "--"}
 
 
-def _value_label(v) -> str:
-    """One label per sweep value whatever its type on the way (50, 50.0 and "50" are one value)."""
-    try:
-        return f"{float(v):g}"
-    except (TypeError, ValueError):
-        return str(v)
-
-
 def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
     """One panel per factor of the robustness sweeps: slow/fast ratio (mean over cyclists,
     band = s.d.) against the factor's value for both costs (solid min-metabolic-activation,
     dashed min-activation), 60/13 and 140/13 in colour and the other conditions in grey, the
     default value marked by a dotted line, and ratio 1 (no preference) as a black line. Open
     markers: values outside the study's constraint (a metabolic share below 0.7 in pedalling)."""
-    from pipelines.study.findings import point_findings
+    from pipelines.study.findings import point_findings, value_label
     d = table[(table.condition != "isometric") & (table.status == "optimal")].copy()
-    d["value_label"] = [_value_label(v) for v in d.value]
+    d["value_label"] = [value_label(v) for v in d.value]
     factors = list(dict.fromkeys(table.factor))
     adm = point_findings(table)
-    adm["value_label"] = [_value_label(v) for v in adm.value]
+    adm["value_label"] = [value_label(v) for v in adm.value]
     ncol = min(3, max(1, len(factors)))
     nrow = math.ceil(len(factors) / ncol) if factors else 1
     fig, axes = plt.subplots(nrow, ncol, figsize=(max(9.0, 4.2 * ncol), 3.4 * nrow + 1.2), squeeze=False)
@@ -289,7 +281,7 @@ def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
              .agg(ratio_mean="mean", ratio_sd="std", n="count").reset_index())
     for ax, factor in zip(axes.ravel(), factors):
         g = stats[stats.factor == factor]
-        labels = list(dict.fromkeys(_value_label(v) for v in table[table.factor == factor].value))
+        labels = list(dict.fromkeys(value_label(v) for v in table[table.factor == factor].value))
         try:
             xs = {lab: float(lab) for lab in labels}
         except ValueError:
@@ -312,7 +304,7 @@ def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
                            facecolors=[colour if f else "white" for f in filled])
         ax.axhline(1.0, color="black", lw=0.8)
         for v in table[(table.factor == factor) & table.is_default.astype(bool)].value.unique():
-            ax.axvline(xs[_value_label(v)], color="0.3", ls=":", lw=1)
+            ax.axvline(xs[value_label(v)], color="0.3", ls=":", lw=1)
         ax.set_yscale("log")
         from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
         ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
@@ -336,10 +328,11 @@ def robustness_figure(table: pd.DataFrame, out_dir: Path) -> list[Path]:
 STUDY_FIGURES = ("fig2", "fig5", "fig6", "fig7", "fig4", "real_cyclist")
 
 
-def study_figures(sims: pd.DataFrame, by_id: dict, processed: Path, out: Path,
+def study_figures(study, processed: Path, out: Path,
                   names: tuple[str, ...] = STUDY_FIGURES) -> tuple[list[Path], dict]:
-    """Figures 2 and 4-7 and the real cyclist's (those of them in `names`); returns (paths
-    written, {figure: why it failed})."""
+    """Figures 2 and 4-7 and the real cyclist's (those of them in `names`) from a study's result
+    (pipelines.study.run.StudyResult); returns (paths written, {figure: why it failed})."""
+    sims, by_id = study.sims, study.rows
     figures, failed_figures = [], {}
     # the study's figures show its conditions; a batch without them (an OpenSim-route-only --raw)
     # has its trials in simulations.csv and the report's "A real cyclist" section instead

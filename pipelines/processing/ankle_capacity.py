@@ -81,17 +81,3 @@ def capacity_check(trial: ProcessedTrial, fibres: str | tuple, plantarflexor_F0:
 def check_all(trial: ProcessedTrial, muscles: MuscleSet = STUDY_MUSCLES) -> dict[str, dict]:
     """The check for both of the study's fibre combinations."""
     return {f: capacity_check(trial, f, muscles=muscles) for f in FIBRE_COMBINATIONS}
-
-
-def ankle_support_for(trial: ProcessedTrial, fibres: str | tuple,
-                      muscles: MuscleSet = STUDY_MUSCLES) -> str:
-    """The ankle support of a simulation of the trial with these fibres and muscles: "none" for
-    the study's trials and wherever the muscles can give the demand (`capacity_check`), else the
-    trial's `ankle_support_if_exceeded`, set when it was processed ("reserve" for a real
-    cyclist's; pipelines.processing.outputs.add_ankle_checks)."""
-    meta = trial.meta
-    if meta.get("study_condition", False):
-        return "none"
-    if not capacity_check(trial, fibres, muscles=muscles)["exceeded"]:
-        return "none"
-    return meta.get("ankle_support_if_exceeded", meta.get("ankle_support", "none"))

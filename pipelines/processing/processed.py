@@ -51,6 +51,35 @@ class ProcessedTrial:
         return fibre_length(l_mt, mtu), fibre_velocity(l_mt, v_mt, mtu), mtu.l0
 
 
+def read_meta(csv: Path) -> dict:
+    """The metadata of the processed trial whose grid is `csv` (its .json beside it)."""
+    meta_file = Path(csv).with_suffix(".json")
+    try:
+        return json.loads(meta_file.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{meta_file}: processed trial's metadata not found; run "
+                                "python -m pipelines.processing") from None
+    except ValueError as exc:
+        raise ValueError(f"{meta_file}: damaged metadata ({exc}); run python -m pipelines.processing again") from None
+
+
+def trial_csv(processed: Path, trial: str) -> Path:
+    """Where a trial ("C01_60rpm_13Nm") is: one folder per cyclist."""
+    return Path(processed) / trial.split("_")[0] / f"{trial}.csv"
+
+
+def trial_meta(processed: Path, trial: str) -> dict:
+    """A trial's metadata by name, without reading its grid."""
+    return read_meta(trial_csv(processed, trial))
+
+
+def trial_metas(processed: Path) -> list[tuple[Path, dict]]:
+    """(grid file, metadata) of every processed trial under `processed`, by path, without
+    reading their grids."""
+    return [(csv, read_meta(csv)) for csv in sorted(Path(processed).glob("*/*.csv"))
+            if csv.with_suffix(".json").is_file()]
+
+
 def load_trial(csv: Path) -> ProcessedTrial:
     csv = Path(csv)
     meta_file = csv.with_suffix(".json")
@@ -64,7 +93,7 @@ def load_trial(csv: Path) -> ProcessedTrial:
         cols = numbers.columns[~finite.all(axis=0)].tolist()
         raise ValueError(f"{csv}: non-finite values in {', '.join(cols)}; the processed trial is "
                          "damaged: run python -m pipelines.processing again")
-    return ProcessedTrial(meta=json.loads(meta_file.read_text()), grid=grid, path=csv)
+    return ProcessedTrial(meta=read_meta(csv), grid=grid, path=csv)
 
 
 def load_processed(folder: Path) -> list[ProcessedTrial]:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -10,6 +11,8 @@ import pandas as pd
 from pipelines import REPOSITORY
 from pipelines.runtime.atomic import write_text_atomic
 from pipelines.runtime.machine import machine_description
+from pipelines.report.velocity_section import report_lines
+from pipelines.study.run import StudyResult
 from pipelines.study.statistics import CONDITION_ORDER, markdown_table
 
 
@@ -118,60 +121,95 @@ def _muscle_set_lines(settings) -> list[str]:
     return [line]
 
 
-def write_report(out: Path, study: dict, stage_seconds: dict[str, float], processed: Path,
-                 validation: Path | None = None) -> Path:
-    sims, t1, stats = study["sims"], study["table1"], study["stats"]
-    ok = sims[sims.status == "optimal"]
-    failed = sims[sims.status != "optimal"]
-    # the study's conditions; other trials (the real cyclist) have their own section
-    in_study = sims.study_condition.astype(bool) | (sims.task != "pedalling")
-    ped = ok[(ok.task == "pedalling") & in_study[ok.index]]
-    L = ["# Reproduction report: metabolic cost and motor-unit recruitment",
-         "", f"Generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} by `python -m pipelines.reproduce` "
-         f"on {machine_description()}.", "",
-         f"Simulations: {len(sims)} ({(sims.task == 'pedalling').sum()} pedalling, "
-         f"{(sims.task == 'isometric').sum()} isometric, {(sims.task == 'sensitivity').sum()} sensitivity); "
-         f"{len(ok)} solved to Ipopt's optimum, {(sims.status == 'failed').sum()} failed to converge, "
-         f"{(sims.status == 'error').sum()} raised an error"
-         f"{f'; {(~in_study).sum()} of them outside the study conditions (section A real cyclist)' if (~in_study).any() else ''}. "
-         "The study's text counts 64 "
-         "(five conditions), but it describes and tabulates six, so all six were run.", "",
-         *_muscle_set_lines(study.get("settings")), ""]
-    # findings
-    L += ["## Findings", ""]
-    if len(t1):
-        for cost, g in t1.groupby("cost", sort=False):
-            above = (g.ratio_mean > 1).sum()
-            L.append(f"- **{ {'meta': 'min-metabolic-activation', 'act': 'min-activation'}.get(cost, cost)}**: "
-                     f"slow/fast mean-activation ratio {_fmt(g.ratio_mean.min())} to {_fmt(g.ratio_mean.max())} "
-                     f"across the six conditions; above 1 (slow fibres preferred) in {above} of {len(g)}.")
-        by_cad = t1[(t1.cost == "meta") & (t1.torque_nm < 30)].sort_values("cadence_rpm")
-        if len(by_cad) > 1:
-            trend = np.polyfit(by_cad.cadence_rpm, by_cad.ratio_mean, 1)[0]
-            L.append(f"- Under the metabolic cost at 13-14 N m the ratio changes by {_fmt(trend * 20)} per 20 rpm "
-                     f"(least-squares slope over {by_cad.cadence_rpm.min():g}-{by_cad.cadence_rpm.max():g} rpm).")
-    if len(stats):
-        a = stats[stats.test == "rm_anova"]
-        for _, r in a.iterrows():
-            L.append(f"- Repeated-measures ANOVA, {r.effect}: F({r.df}) = {_fmt(r.statistic)}, p = {_fmt(r.p_value)}.")
-        t = stats[(stats.test == "paired_t") & stats.effect.str.contains(" vs ") & stats.effect.str.startswith("act vs meta")]
-        sig = t[t.p_value < 0.05]
-        L.append(f"- Post hoc paired t-tests, cost within condition: p < 0.05 in {len(sig)} of {len(t)} "
-                 f"conditions (uncorrected; Holm-adjusted p-values in the table).")
+def _in_study(sims: pd.DataFrame) -> pd.Series:
+    """The study's conditions and tasks; other trials (the real cyclist) have their own section."""
+    return sims.study_condition.astype(bool) | (sims.task != "pedalling")
+
+
+def _solved(sims: pd.DataFrame) -> pd.DataFrame:
+    return sims[sims.status == "optimal"]
+
+
+def _study_pedalling(sims: pd.DataFrame) -> pd.DataFrame:
+    ok = _solved(sims)
+    return ok[(ok.task == "pedalling") & _in_study(sims)[ok.index]]
+
+
+def header_section(study: StudyResult) -> list[str]:
+    """The title, when and where, and what was simulated with which muscles."""
+    sims = study.sims
+    outside = (~_in_study(sims)).sum()
+    return ["# Reproduction report: metabolic cost and motor-unit recruitment",
+            "", f"Generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} by `python -m pipelines.reproduce` "
+            f"on {machine_description()}.", "",
+            f"Simulations: {len(sims)} ({(sims.task == 'pedalling').sum()} pedalling, "
+            f"{(sims.task == 'isometric').sum()} isometric, {(sims.task == 'sensitivity').sum()} sensitivity); "
+            f"{len(_solved(sims))} solved to Ipopt's optimum, {(sims.status == 'failed').sum()} failed to converge, "
+            f"{(sims.status == 'error').sum()} raised an error"
+            f"{f'; {outside} of them outside the study conditions (section A real cyclist)' if outside else ''}. "
+            "The study's text counts 64 "
+            "(five conditions), but it describes and tabulates six, so all six were run.", "",
+            *_muscle_set_lines(study.settings), ""]
+
+
+def _ratio_findings(t1: pd.DataFrame) -> list[str]:
+    """Table 1 read: the ratio's range per cost, and its trend with cadence under the metabolic cost."""
+    if not len(t1):
+        return []
+    L = []
+    for cost, g in t1.groupby("cost", sort=False):
+        above = (g.ratio_mean > 1).sum()
+        L.append(f"- **{ {'meta': 'min-metabolic-activation', 'act': 'min-activation'}.get(cost, cost)}**: "
+                 f"slow/fast mean-activation ratio {_fmt(g.ratio_mean.min())} to {_fmt(g.ratio_mean.max())} "
+                 f"across the six conditions; above 1 (slow fibres preferred) in {above} of {len(g)}.")
+    by_cad = t1[(t1.cost == "meta") & (t1.torque_nm < 30)].sort_values("cadence_rpm")
+    if len(by_cad) > 1:
+        trend = np.polyfit(by_cad.cadence_rpm, by_cad.ratio_mean, 1)[0]
+        L.append(f"- Under the metabolic cost at 13-14 N m the ratio changes by {_fmt(trend * 20)} per 20 rpm "
+                 f"(least-squares slope over {by_cad.cadence_rpm.min():g}-{by_cad.cadence_rpm.max():g} rpm).")
+    return L
+
+
+def _statistics_findings(stats: pd.DataFrame) -> list[str]:
+    """The repeated-measures ANOVA and the post hoc tests of cost within condition."""
+    if not len(stats):
+        return []
+    L = [f"- Repeated-measures ANOVA, {r.effect}: F({r.df}) = {_fmt(r.statistic)}, p = {_fmt(r.p_value)}."
+         for _, r in stats[stats.test == "rm_anova"].iterrows()]
+    t = stats[(stats.test == "paired_t") & stats.effect.str.contains(" vs ") & stats.effect.str.startswith("act vs meta")]
+    sig = t[t.p_value < 0.05]
+    L.append(f"- Post hoc paired t-tests, cost within condition: p < 0.05 in {len(sig)} of {len(t)} "
+             f"conditions (uncorrected; Holm-adjusted p-values in the table).")
+    return L
+
+
+def _metabolic_findings(sims: pd.DataFrame, out: Path) -> list[str]:
+    """The isometric ramp's recruitment order (Figure 4's data), and the metabolic cost of each
+    cost's optimum, isometric and pedalling."""
+    L = []
     fig4 = out / "figures" / "fig4.csv"
     if fig4.is_file():
         L += ["- Isometric ramp (slow-fast):"] + ["  " + s for s in _onsets(pd.read_csv(fig4))]
+    ok = _solved(sims)
     iso = ok[ok.task == "isometric"]
     if len(iso):
         m = iso.pivot_table(index="fibres", columns="cost", values="metabolic_cost")
         L.append("- Isometric metabolic cost of the plantarflexor fibres (J/kg): " + "; ".join(
             f"{f}: {' / '.join(f'{c} {_fmt(v)}' for c, v in row.items())}" for f, row in m.iterrows()))
+    ped = _study_pedalling(sims)
     if len(ped):
         mc = ped.pivot_table(index=["cyclist", "condition", "fibres"], columns="cost", values="metabolic_cost")
         if {"act", "meta"} <= set(mc.columns):
             d = (mc.meta - mc.act) / mc.act
             L.append(f"- Pedalling metabolic cost, min-metabolic-activation relative to min-activation: "
                      f"{_fmt(100 * d.mean())} % on average (range {_fmt(100 * d.min())} to {_fmt(100 * d.max())} %).")
+    return L
+
+
+def _velocity_findings(out: Path) -> list[str]:
+    """The fibres' peak shortening velocities (Figure 3's data) and gasmed_r's velocity at peak
+    pedal force."""
+    L = []
     fig3 = out / "figures" / "fig3.csv"
     if fig3.is_file():
         f3 = pd.read_csv(fig3)
@@ -183,59 +221,93 @@ def write_report(out: Path, study: dict, stage_seconds: dict[str, float], proces
                          f"{_fmt(-g.v_over_V0_fast.min())} V0 of fast and {_fmt(-g.v_over_V0_slow.min())} V0 of slow fibres.")
     vel = out / "results" / "velocity_at_peak_force.csv"
     if vel.is_file():
-        from pipelines.study.velocity_at_peak_force import report_lines
         v = pd.read_csv(vel)
         v = v[v.condition.isin(CONDITION_ORDER)]   # the study's conditions (the real cyclist: below)
         if len(v):
             L += ["", "gasmed_r velocity at each trial's peak pedal force (mean and range over the "
                   "cyclists; lengthening positive): the fibres' velocity while they are most active "
                   "decides which fibre type is cheap.", ""] + report_lines(v)
-    sens = ok[ok.task == "sensitivity"]
-    if len(sens):
-        L += ["", "**Sensitivity** (C01, 60 rpm / 13 N m; two mixed fibres differing only in the named "
-              "property, pf1 with the slow value and pf2 with the fast one): ratio pf1/pf2 of mean activation:", ""]
-        for _, r in sens.iterrows():
-            L.append(f"- {r.fibres.removeprefix('sens-')}, {r.cost}: {_fmt(r.mean_act_pf1 / r.mean_act_pf2)}")
-    L += ["", "## Table 1. Slow/fast mean-activation ratio (mean, s.d. over cyclists)", "",
-          markdown_table(t1) if len(t1) else "(no data)", "", "Statistics:", "",
-          markdown_table(stats) if len(stats) else "(no data)"]
-    L += scaling_rule_lines(study.get("scaling"), sims)
-    from pipelines.report.real_cyclist_section import real_cyclist_section
-    L += real_cyclist_section(sims, processed, out, stage_seconds)
-    movement_map = out / "results" / "movement_map.csv"
-    if movement_map.is_file():  # python -m pipelines.robustness --map has run
-        from pipelines.study.movement_sweep import map_section
-        try:
-            L += map_section(movement_map, out / "results" / "movement_map_runs.json")
-        except Exception as exc:  # noqa: BLE001 - a damaged movement_map.csv must not cost the report
-            L += ["## Where the findings appear", "", f"{movement_map} could not be read: {type(exc).__name__}: {exc}", ""]
-    robustness = out / "results" / "robustness.csv"
-    if robustness.is_file():  # python -m pipelines.robustness (make robustness) has run
-        from pipelines.study.findings import findings_section
-        try:
-            L += findings_section(robustness, out / "results" / "robustness_runs.json")
-        except Exception as exc:  # noqa: BLE001 - a damaged robustness.csv must not cost the report
-            L += ["## Which findings hold", "", f"{robustness} could not be read: {type(exc).__name__}: {exc}", ""]
-    if not (sims.task == "isometric").any():
-        L += ["No isometric task: it runs on the study's cyclist C01 of the virtual cohort, which this "
-              "batch does not hold (an OpenSim-route cyclist has no static trial to place it).", ""]
-    # figures
-    L += ["## Figures", ""]
-    for name, caption in (("fig1", "Fibre-type properties"), ("virtual_lab", "The virtual lab's recordings"),
-                          ("fig2", "Tracking"), ("fig3", "Fibre kinematics"), ("fig4", "Isometric ramp"),
-                          ("fig5", "Activations over the crank cycle"), ("fig6", "Mean activations"),
-                          ("fig7", "Metabolic cost")):
+    return L
+
+
+def _sensitivity_findings(sims: pd.DataFrame) -> list[str]:
+    sens = _solved(sims)
+    sens = sens[sens.task == "sensitivity"]
+    if not len(sens):
+        return []
+    return ["", "**Sensitivity** (C01, 60 rpm / 13 N m; two mixed fibres differing only in the named "
+            "property, pf1 with the slow value and pf2 with the fast one): ratio pf1/pf2 of mean activation:", ""
+            ] + [f"- {r.fibres.removeprefix('sens-')}, {r.cost}: {_fmt(r.mean_act_pf1 / r.mean_act_pf2)}"
+                 for _, r in sens.iterrows()]
+
+
+def findings_section(study: StudyResult, out: Path) -> list[str]:
+    """The study's findings as this run found them."""
+    return (["## Findings", ""] + _ratio_findings(study.table1) + _statistics_findings(study.stats)
+            + _metabolic_findings(study.sims, out) + _velocity_findings(out) + _sensitivity_findings(study.sims))
+
+
+def table1_section(study: StudyResult) -> list[str]:
+    t1, stats = study.table1, study.stats
+    return ["", "## Table 1. Slow/fast mean-activation ratio (mean, s.d. over cyclists)", "",
+            markdown_table(t1) if len(t1) else "(no data)", "", "Statistics:", "",
+            markdown_table(stats) if len(stats) else "(no data)"]
+
+
+def _section_from_file(csv: Path, title: str, make: Callable[[Path, Path], list[str]], runs_json: Path) -> list[str]:
+    """A section read from a sweep's CSV, if that sweep has run; a damaged CSV costs only its section."""
+    if not csv.is_file():
+        return []
+    try:
+        return make(csv, runs_json)
+    except Exception as exc:  # noqa: BLE001
+        return [f"## {title}", "", f"{csv} could not be read: {type(exc).__name__}: {exc}", ""]
+
+
+def sweeps_sections(out: Path) -> list[str]:
+    """The movement map's and the robustness sweeps' sections (`python -m pipelines.robustness
+    [--map]`; make map, make robustness), where they have run."""
+    from pipelines.report.movement_map_section import map_section
+    from pipelines.report.robustness_section import findings_section as robustness_section
+    results = out / "results"
+    return (_section_from_file(results / "movement_map.csv", "Where the findings appear", map_section,
+                               results / "movement_map_runs.json")
+            + _section_from_file(results / "robustness.csv", "Which findings hold", robustness_section,
+                                 results / "robustness_runs.json"))
+
+
+def no_isometric_note(sims: pd.DataFrame) -> list[str]:
+    if (sims.task == "isometric").any():
+        return []
+    return ["No isometric task: it runs on the study's cyclist C01 of the virtual cohort, which this "
+            "batch does not hold (an OpenSim-route cyclist has no static trial to place it).", ""]
+
+
+FIGURE_CAPTIONS = (("fig1", "Fibre-type properties"), ("virtual_lab", "The virtual lab's recordings"),
+                   ("fig2", "Tracking"), ("fig3", "Fibre kinematics"), ("fig4", "Isometric ramp"),
+                   ("fig5", "Activations over the crank cycle"), ("fig6", "Mean activations"),
+                   ("fig7", "Metabolic cost"))
+
+
+def figures_section(out: Path) -> list[str]:
+    L = ["## Figures", ""]
+    for name, caption in FIGURE_CAPTIONS:
         if (out / "figures" / f"{name}.png").is_file():
-            L.append(f"![{caption}](figures/{name}.png)")
-            L.append("")
-    # quality
-    L += ["## Tracking, cost shares, solver", ""]
+            L += [f"![{caption}](figures/{name}.png)", ""]
+    return L
+
+
+def quality_section(sims: pd.DataFrame) -> list[str]:
+    """Tracking, the shares of the cost's parts (the study's constraints) and Ipopt's effort."""
+    L = ["## Tracking, cost shares, solver", ""]
+    ped = _study_pedalling(sims)
     if len(ped):
         L.append(f"- Ankle angle: mean r^2 {_fmt(ped.ankle_angle_r2.mean(), 4)}, mean RMSE "
                  f"{_fmt(ped.ankle_angle_rmse_deg.mean())} deg; net ankle torque (muscles vs inverse "
                  f"dynamics): mean r^2 {_fmt(ped.ankle_torque_r2.mean(), 4)}, mean RMSE {_fmt(ped.ankle_torque_rmse_nm.mean())} N m.")
+    ok = _solved(sims)
     if len(ok):
-        ok = ok[in_study[ok.index]]  # the real cyclist's shares are in its section
+        ok = ok[_in_study(sims)[ok.index]]  # the real cyclist's shares are in its section
         low_phy = ok[ok.phy_share <= 0.9]
         meta = ok[ok.cost == "meta"]
         low_meta = meta[meta.meta_share <= 0.7]
@@ -246,40 +318,74 @@ def write_report(out: Path, study: dict, stage_seconds: dict[str, float], proces
                  f"{': ' + ', '.join(low_meta.sim_id) if len(low_meta) else ''}).")
         L.append(f"- Ipopt iterations: median {ok.ipopt_iterations.median():g}, max {ok.ipopt_iterations.max():g}; "
                  f"build {ok.build_s.median():.2f} s and solve {ok.solve_s.median():.2f} s per simulation (median).")
-    errors = failed[failed.status == "error"]
-    failed = failed[failed.status != "error"]
+    return L
+
+
+def failures_section(sims: pd.DataFrame, failed_figures: dict[str, str]) -> list[str]:
+    """Every simulation that did not solve (errors with their tracebacks) and every figure that
+    could not be drawn."""
+    failed = sims[sims.status != "optimal"]
+    errors, failed = failed[failed.status == "error"], failed[failed.status != "error"]
+    L = []
     if len(failed):
         L += ["", "**Failed simulations**", ""] + [f"- {r.sim_id}: {r.message}" for _, r in failed.iterrows()]
     if len(errors):  # exceptions, not convergence failures: each with where it was raised
         L += ["", "**Simulations that raised an error** (not retried; a bug or unusable input)", ""]
         for _, r in errors.iterrows():
             L += [f"- {r.sim_id}: {r.message}", "", "```", str(r.traceback or "(no traceback)").rstrip(), "```", ""]
-    if study.get("failed_figures"):
-        L += ["", "**Figures that could not be drawn**", ""] + [f"- {k}: {v}" for k, v in study["failed_figures"].items()]
-    if validation and validation.is_file():
-        v = pd.read_csv(validation)
-        L += ["", "Biomechanics pipeline against the virtual lab's truth (max over trials): "
-              f"knee angle RMSE {_fmt(v.knee_angle_rmse_deg.max())} deg, ankle angle {_fmt(v.ankle_angle_rmse_deg.max())} deg, "
-              f"ankle torque RMSE {_fmt(v.ankle_torque_rmse_nm.max())} N m (r^2 at least {_fmt(v.ankle_torque_r2.min(), 4)})."]
-    from pipelines.processing.summary import summary_lines
-    L += summary_lines(processed)
-    b = out / "results" / "bench_simulation.csv"
-    L += ["", "## Timings", "", "| stage | seconds |", "|---|---|"]
+    if failed_figures:
+        L += ["", "**Figures that could not be drawn**", ""] + [f"- {k}: {v}" for k, v in failed_figures.items()]
+    return L
+
+
+def validation_section(validation: Path | None) -> list[str]:
+    if not (validation and validation.is_file()):
+        return []
+    v = pd.read_csv(validation)
+    return ["", "Biomechanics pipeline against the virtual lab's truth (max over trials): "
+            f"knee angle RMSE {_fmt(v.knee_angle_rmse_deg.max())} deg, ankle angle {_fmt(v.ankle_angle_rmse_deg.max())} deg, "
+            f"ankle torque RMSE {_fmt(v.ankle_torque_rmse_nm.max())} N m (r^2 at least {_fmt(v.ankle_torque_r2.min(), 4)})."]
+
+
+def timings_section(study: StudyResult, stage_seconds: dict[str, float], out: Path) -> list[str]:
+    """This run's stage times, what the results cost when they were computed, and the benchmarks
+    where they have run."""
+    batch = study.batch
+    L = ["", "## Timings", "", "| stage | seconds |", "|---|---|"]
     L += [f"| {k} | {v:.1f} |" for k, v in stage_seconds.items()]
     L += [f"| total | {sum(stage_seconds.values()):.1f} |", "",
-          f"This run's batch: {study['batch']['solved']} solved and {study['batch']['cached']} reused from "
-          f"the cache on {study['batch']['workers']} worker processes.", ""]
-    L += computation_lines(sims)
+          f"This run's batch: {batch['solved']} solved and {batch['cached']} reused from "
+          f"the cache on {batch['workers']} worker processes.", ""]
+    L += computation_lines(study.sims)
     L += ["", "The study took about 15 minutes per optimisation (MATLAB + OpenSim + Ipopt)."]
-    if b.is_file():
-        L += ["", "Benchmark (`python bench/simulation.py`):", "", markdown_table(pd.read_csv(b).fillna(""))]
+    bench = out / "results" / "bench_simulation.csv"
+    if bench.is_file():
+        L += ["", "Benchmark (`python bench/simulation.py`):", "", markdown_table(pd.read_csv(bench).fillna(""))]
     peer = out / "results" / "bench_peer.csv"
     if peer.is_file():  # python bench/peer_moco.py (not part of the reproduction: Moco takes 10-45 s)
         L += ["", "Peer benchmark (`python bench/peer_moco.py`): " + _peer_summary(peer)]
-    L += ["", "## Modelling choices", "",
-          "Every curve, constant and choice: [docs/modelling-choices.md](../docs/modelling-choices.md); the "
-          "virtual lab: [docs/virtual-lab.md](../docs/virtual-lab.md); the biomechanics pipeline: "
-          "[docs/biomechanics-pipeline.md](../docs/biomechanics-pipeline.md)."]
+    return L
+
+
+def modelling_choices_section() -> list[str]:
+    return ["", "## Modelling choices", "",
+            "Every curve, constant and choice: [docs/modelling-choices.md](../docs/modelling-choices.md); the "
+            "virtual lab: [docs/virtual-lab.md](../docs/virtual-lab.md); the biomechanics pipeline: "
+            "[docs/biomechanics-pipeline.md](../docs/biomechanics-pipeline.md)."]
+
+
+def write_report(out: Path, study: StudyResult, stage_seconds: dict[str, float], processed: Path,
+                 validation: Path | None = None, failed_figures: dict[str, str] | None = None) -> Path:
+    """paper/REPORT.md from a study's result (pipelines.study.run.StudyResult), the stages' times,
+    the processed trials and the pipeline's validation, one section after another."""
+    from pipelines.processing.summary import summary_lines
+    from pipelines.report.real_cyclist_section import real_cyclist_section
+    sims = study.sims
+    L = (header_section(study) + findings_section(study, out) + table1_section(study)
+         + scaling_rule_lines(study.scaling, sims) + real_cyclist_section(sims, processed, out, stage_seconds)
+         + sweeps_sections(out) + no_isometric_note(sims) + figures_section(out) + quality_section(sims)
+         + failures_section(sims, failed_figures or {}) + validation_section(validation)
+         + summary_lines(processed) + timings_section(study, stage_seconds, out) + modelling_choices_section())
     path = out / "REPORT.md"
     write_text_atomic(path, "\n".join(L) + "\n")
     return path

@@ -30,6 +30,7 @@ from solving.provenance import code_digest, file_lock, sha256_file
 from pipelines.runtime.atomic import write_text_atomic
 from pipelines.runtime.executor import Executor, Outcome, make_executor
 from pipelines.runtime.machine import machine_description
+from pipelines.processing.processed import trial_meta, trial_metas
 
 #: the module whose `simulate` a job runs (it builds the problem, from the trial on, and solves
 #: it): what it imports, at any depth, is the code a result depends on
@@ -92,9 +93,8 @@ def study_jobs(processed: Path, sensitivity: bool = True, seed: int = 0,
     `only_beyond_study`: only the trials outside the study's design (`beyond_the_study`)."""
     from model.cost_scaling import settings_for_cost
     jobs = []
-    for csv in sorted(processed.glob("*/*.csv")):
+    for csv, meta in trial_metas(processed):
         trial = csv.stem
-        meta = json.loads(csv.with_suffix(".json").read_text())
         task = meta["task"]
         if only_beyond_study and not beyond_the_study(meta):
             continue
@@ -120,7 +120,7 @@ def cache_key(job: Job, processed: Path, version: str) -> str:
     cyclist's model, its fibre types, cost, settings and seeds (its own and RETRY_SEEDS), and
     `version` (code_version)."""
     folder = processed / job.trial.split("_")[0]
-    meta = json.loads((folder / f"{job.trial}.json").read_text())
+    meta = trial_meta(processed, job.trial)
     inputs = [sha256_file(folder / name) for name in (f"{job.trial}.csv", f"{job.trial}.json", meta["model_file"])]
     blob = json.dumps({"inputs": inputs, "fibres": [asdict(f) for f in job.fibre_types], "cost": job.cost,
                        "settings": asdict(job.settings), "seed": job.seed, "retry_seeds": RETRY_SEEDS,

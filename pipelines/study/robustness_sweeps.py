@@ -43,6 +43,7 @@ from pipelines.study.findings import recruitment_order
 from pipelines.study.statistics import slow_fast_ratio
 from pipelines.study.run import reference_job, rule_from_row
 from pipelines.study.simulation import reference_trial
+from pipelines.processing.processed import trial_meta
 
 #: w_meta values (w_act = 1 - w_meta): from equal weights (0.5) up to 0.99, dense near 1,
 #: where the study's constraint (metabolic share > 0.7 in every simulation) is met
@@ -150,16 +151,18 @@ def _same(a, b) -> bool:
         return a == b
 
 
-def sweep_points(factor: str, processed: Path, inputs_root: Path, quick: bool = False) -> list[Point]:
-    """The points of one factor (the default's among them), inputs prepared for input factors."""
+def sweep_points(factor: str, processed: Path, inputs_root: Path, quick: bool = False,
+                 settings: ModelSettings = DEFAULT_SETTINGS) -> list[Point]:
+    """The points of one factor about `settings` (the default's among them), inputs prepared
+    for input factors."""
     if factor in SETTINGS_FACTORS:
         f = SETTINGS_FACTORS[factor]
         values = _quick_values(f.values, f.default) if quick else f.values
-        return [Point(factor, v, _same(v, f.default), processed, f.apply(DEFAULT_SETTINGS, v),
+        return [Point(factor, v, _same(v, f.default), processed, f.apply(settings, v),
                       act_from_default=not f.changes_act) for v in values]
     if factor == SEED_FACTOR:
         values = _quick_values(SEEDS, 0) if quick else SEEDS
-        return [Point(factor, s, s == 0, processed, seed=int(s)) for s in values]
+        return [Point(factor, s, s == 0, processed, settings, seed=int(s)) for s in values]
     values, defaults, prepare, note = input_factors()
     if factor not in values:
         raise ValueError(f"unknown factor {factor!r}; known: {', '.join(all_factors())}" + (f" ({note})" if note else ""))
@@ -167,11 +170,11 @@ def sweep_points(factor: str, processed: Path, inputs_root: Path, quick: bool = 
         defaults[factor] = measured_default(factor, processed)
     chosen = _quick_values(values[factor], defaults.get(factor)) if quick else values[factor]
     points = [] if any(_same(v, defaults[factor]) for v in chosen) else [
-        Point(factor, defaults[factor], True, processed)]
+        Point(factor, defaults[factor], True, processed, settings)]
     for v in chosen:
         default = _same(v, defaults[factor])
         folder = processed if default else Path(prepare(factor, v, inputs_root, seed=0))
-        points.append(Point(factor, v, default, folder))
+        points.append(Point(factor, v, default, folder, settings))
     return sorted(points, key=lambda p: float(p.value))
 
 
@@ -228,12 +231,13 @@ def _by_folder(items: list, folder: Callable) -> dict[Path, list]:
 
 
 def run_factor(factor: str, processed: Path, cache: Path, inputs_root: Path, executor, workers: int,
-               quick: bool = False, progress: bool = True) -> tuple[pd.DataFrame, dict]:
+               quick: bool = False, progress: bool = True,
+               settings: ModelSettings = DEFAULT_SETTINGS) -> tuple[pd.DataFrame, dict]:
     """One sweep: its inputs, the scaling rule at each point, its simulations; returns its rows
     (CSV_COLUMNS) and what it cost."""
     from pipelines.study.statistics import simulations_table
     t0 = time.perf_counter()
-    points = sweep_points(factor, processed, inputs_root, quick)
+    points = sweep_points(factor, processed, inputs_root, quick, settings)
     t_inputs = time.perf_counter() - t0
     # the scaling rule at every point, from its reference simulation (cached like any job); points
     # whose reference settings agree share one
@@ -286,7 +290,7 @@ def run_factor(factor: str, processed: Path, cache: Path, inputs_root: Path, exe
 
 
 def _nodes(folder: Path, trial: str) -> int | None:
-    meta = json.loads((folder / trial.split("_")[0] / f"{trial}.json").read_text())
+    meta = trial_meta(folder, trial)
     return meta.get("nodes")
 
 
@@ -340,8 +344,8 @@ def write_outputs(table: pd.DataFrame, runs: dict, out: Path) -> list[Path]:
 
 def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, factors: list[str] | None = None,
                    workers: int | None = None, scheduler: str | None = None, quick: bool = False,
-                   executor=None, progress: bool = True) -> dict:
-    """Every sweep named (default: all), through one executor (`make_executor(workers,
+                   executor=None, progress: bool = True, settings: ModelSettings = DEFAULT_SETTINGS) -> dict:
+    """Every sweep named (default: all), about `settings` (the model's: muscle set and constants), through one executor (`make_executor(workers,
     scheduler)` unless given); writes the outputs. Returns {"table", "runs", "paths"}."""
     import os
     from pipelines.runtime.executor import SchedulerUnreachable, make_executor
@@ -355,7 +359,7 @@ def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, f
     with contextlib.nullcontext(executor) if executor is not None else make_executor(workers, scheduler) as ex:
         for f in names:
             try:
-                table, run = run_factor(f, processed, cache, inputs_root, ex, workers, quick, progress)
+                table, run = run_factor(f, processed, cache, inputs_root, ex, workers, quick, progress, settings)
             except (KeyboardInterrupt, SchedulerUnreachable):  # every sweep would fail alike
                 raise
             except Exception as exc:  # noqa: BLE001 - one sweep that cannot run does not cost the others

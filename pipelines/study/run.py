@@ -5,7 +5,8 @@ study's: model.defaults), the scaling rule's reference simulation of every muscl
 (the report shows the rule's s_meta next to the declared one; a set that declares none gets the
 rule's before its metabolic simulations: model/cost_scaling.py), writes
 paper/results/simulations.csv, paper/tables/table1.csv (+ .md) and table1_stats.csv (+ .md),
-Figures 2 and 4-7, and returns what the report needs.
+and returns them as a `StudyResult` (the figures and the report read it: `python -m
+pipelines.reproduce`).
 """
 from __future__ import annotations
 
@@ -16,12 +17,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, ModelSettings
+from model.muscle_sets import MuscleSetError
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.study.batch import Job, merge_batch_stats, run_batch, study_jobs
 from pipelines.runtime.executor import SchedulerUnreachable, add_scheduler_option, executor_note, make_executor
+from pipelines.study.model_options import add_model_options, settings_from
 from pipelines.study.simulation import reference_trial
 from pipelines.study.statistics import simulations_table
 
@@ -161,32 +164,72 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
         s.muscles.name: info | {"settings": s} for s, info in zip(others, scaling[1:])}}
 
 
+#: the code Table 1 and its statistics are computed by (what it imports is found:
+#: pipelines.runtime.stage_cache)
+STATISTICS_CODE = ("pipelines.study.statistics",)
+TABLES = ("table1", "table1_stats")
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """What a run of the study gives, read by `python -m pipelines.reproduce`, the figures
+    (pipelines.figures.results.study_figures) and the report (pipelines.report.write)."""
+
+    sims: pd.DataFrame        # paper/results/simulations.csv: one row per simulation
+    rows: dict[str, dict]     # each simulation's cached result (scalars, series file), by sim_id
+    batch: dict               # the batch's stats: solved, cached, workers, executor, ...
+    scaling: dict             # the scaling rule as this run found it (run_simulations)
+    settings: ModelSettings   # the settings the study's simulations used
+    ratios: pd.DataFrame      # slow/fast ratios per cyclist and condition
+    table1: pd.DataFrame      # Table 1
+    stats: pd.DataFrame       # its ANOVA and post hoc tests
+    seconds: dict[str, float] = field(default_factory=dict)
+    statistics_reused: bool = False
+
+
 def study_statistics(sims: pd.DataFrame, out: Path) -> dict:
     """Table 1 and its statistics from the simulations table, written to out/tables."""
     from pipelines.study.statistics import anova_and_posthoc, markdown_table, ratio_table, table1
     ratios = ratio_table(sims)
     t1 = table1(ratios) if len(ratios) else pd.DataFrame()
     stats = anova_and_posthoc(ratios) if len(ratios) else pd.DataFrame()
-    for name, df in (("table1", t1), ("table1_stats", stats)):
+    for name, df in zip(TABLES, (t1, stats)):
         write_atomic(out / "tables" / f"{name}.csv", lambda p, df=df: df.to_csv(p, index=False, float_format="%.6g"))
         write_text_atomic(out / "tables" / f"{name}.md", markdown_table(df) if len(df) else "(no data)\n")
     return {"ratios": ratios, "table1": t1, "stats": stats}
 
 
+def statistics_of(sims: pd.DataFrame, out: Path) -> tuple[dict, bool]:
+    """`study_statistics`, or the last run's tables when simulations.csv and the statistics'
+    code are those it was computed from (kept exactly, pickled beside the tables: the
+    statistics' libraries take a second to load). Returns (tables, reused)."""
+    import pickle
+    from pipelines.runtime.stage_cache import Stage, stamp_path
+    tables_file = out / "tables" / ".statistics.pickle"
+    stage = Stage("statistics", stamp_path(out / "tables", "statistics"),
+                  inputs=[out / "results" / "simulations.csv"], code=STATISTICS_CODE, options={"out": str(out)})
+    if stage.up_to_date() is not None:
+        return pickle.loads(tables_file.read_bytes()), True
+    stage.begin()
+    tables = study_statistics(sims, out)
+    write_atomic(tables_file, lambda p: p.write_bytes(pickle.dumps(tables)))
+    stage.done([tables_file, *(out / "tables" / f"{n}.{ext}" for n in TABLES for ext in ("csv", "md"))])
+    return tables, False
+
+
 def run_study(processed: Path, out: Path, cache: Path, workers: int | None = None,
               only: list[str] | None = None, sensitivity: bool = True, progress: bool = True,
-              settings: ModelSettings = DEFAULT_SETTINGS, scheduler: str | None = None) -> dict:
-    """The scaling rule, the batch with its constants (`run_simulations`) and its tables (the
-    figures: `python -m pipelines.reproduce`, pipelines.figures)."""
+              settings: ModelSettings = DEFAULT_SETTINGS, scheduler: str | None = None) -> StudyResult:
+    """The scaling rule, the batch with its constants (`run_simulations`) and its tables
+    (`statistics_of`); the figures: pipelines.figures.results.study_figures."""
     t0 = time.perf_counter()
     sims, rows, batch_stats, scaling = run_simulations(processed, out, cache, workers, only, sensitivity,
                                                        progress, settings, scheduler)
-    by_id = {r["sim_id"]: r for r in rows}
     t_batch = time.perf_counter()
-    tables = study_statistics(sims, out)
-    t_stats = time.perf_counter()
-    return {"sims": sims, **tables, "batch": batch_stats, "scaling": scaling, "settings": scaling["settings"],
-            "rows": by_id, "seconds": {"batch": t_batch - t0, "statistics": t_stats - t_batch}}
+    tables, reused = statistics_of(sims, out)
+    return StudyResult(sims=sims, rows={r["sim_id"]: r for r in rows}, batch=batch_stats, scaling=scaling,
+                       settings=scaling["settings"], **tables, statistics_reused=reused,
+                       seconds={"batch": t_batch - t0, "statistics": time.perf_counter() - t_batch})
 
 
 def main(argv=None) -> int:
@@ -197,23 +240,23 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", type=Path, default=Path("data/simulations/cache"))
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     add_scheduler_option(ap)
+    add_model_options(ap)
     ap.add_argument("--only", nargs="*", default=None, help="cyclist, condition, fibres, cost or task")
     ap.add_argument("--no-sensitivity", action="store_true")
     args = ap.parse_args(argv)
     try:
         res = run_study(args.processed, args.out, args.cache, args.jobs, args.only, not args.no_sensitivity,
-                        scheduler=args.scheduler)
+                        settings=settings_from(args), scheduler=args.scheduler)
     except KeyboardInterrupt:
         print("interrupted: finished simulations stay cached", file=sys.stderr)
         return 130
-    except SchedulerUnreachable as exc:
+    except (SchedulerUnreachable, MuscleSetError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    sims = res["sims"]
-    sc = res["scaling"]
+    sims, sc = res.sims, res.scaling
     print(f"scaling rule: s_meta = {sc['s_meta']:.6g}, s_act = {sc['s_act']:g} from {sc['note']}")
-    print(f"{len(sims)} simulations ({res['batch']['solved']} solved, {res['batch']['cached']} from the cache), "
-          f"{(sims.status != 'optimal').sum()} failed{executor_note(res['batch'])}")
+    print(f"{len(sims)} simulations ({res.batch['solved']} solved, {res.batch['cached']} from the cache), "
+          f"{(sims.status != 'optimal').sum()} failed{executor_note(res.batch)}")
     return 0 if (sims.status == "optimal").all() else 1
 
 

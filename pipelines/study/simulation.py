@@ -9,15 +9,16 @@ then renamed; a failed solve writes only its JSON (status "failed").
 """
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
-from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, ModelSettings
+from model.defaults import DEFAULT_SETTINGS, REFERENCE_SIMULATION, ModelSettings
 from model.ocp import build_model, set_fibres, set_trial
 from solving.solution import Result, solve
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
-from pipelines.processing.processed import load_trial
+from model.defaults import STUDY_MUSCLES
+from model.muscle_sets import MuscleSet
+from pipelines.processing.processed import ProcessedTrial, load_trial, trial_metas
 from pipelines.processing.calibration import SubjectModel
 
 #: Built models of this process, one per structure (number of fibre types, cost, nodes, the
@@ -71,12 +72,9 @@ def reference_trial(processed: Path) -> tuple[str, str]:
     if (processed / cyclist / f"{wanted}.csv").is_file():
         return wanted, f"{wanted}, the project's reference simulation (model.defaults.REFERENCE_SIMULATION)"
     found = []
-    for meta_file in sorted(processed.glob("*/*.json")):
-        if not meta_file.with_suffix(".csv").is_file():
-            continue
-        meta = json.loads(meta_file.read_text())
+    for csv, meta in trial_metas(processed):
         if meta.get("task") == "pedalling":
-            found.append((float(meta.get("cadence_rpm", 0.0)), float(meta.get("torque_nm", 0.0)), meta_file.stem))
+            found.append((float(meta.get("cadence_rpm", 0.0)), float(meta.get("torque_nm", 0.0)), csv.stem))
     if not found:
         raise ValueError(f"{processed}: no processed pedalling trial, so the scaling rule has no "
                          "reference simulation; process at least one pedalling trial")
@@ -85,16 +83,30 @@ def reference_trial(processed: Path) -> tuple[str, str]:
                    f"the lowest cadence, {cadence:g} rpm)")
 
 
+def ankle_support_for(trial: ProcessedTrial, fibres: str | tuple,
+                      muscles: MuscleSet = STUDY_MUSCLES) -> str:
+    """The ankle support of a simulation of the trial with these fibres and muscles: "none" for
+    the study's trials and wherever the muscles can give the demand (pipelines.processing.ankle_capacity.capacity_check), else the
+    trial's `ankle_support_if_exceeded`, set when it was processed ("reserve" for a real
+    cyclist's; pipelines.processing.outputs.add_ankle_checks)."""
+    from pipelines.processing.ankle_capacity import capacity_check
+    meta = trial.meta
+    if meta.get("study_condition", False):
+        return "none"
+    if not capacity_check(trial, fibres, muscles=muscles)["exceeded"]:
+        return "none"
+    return meta.get("ankle_support_if_exceeded", meta.get("ankle_support", "none"))
+
+
 def simulate(processed: Path, trial: str, fibres: str, cost: str, seed: int = 0,
              options: dict | None = None, route: str | None = None,
              ankle_support: str | None = None,
              settings: ModelSettings = DEFAULT_SETTINGS) -> Result:
     """One simulation in this process's model of its structure (`model_for`). `ankle_support`:
     None: as the capacity check of the trial with these fibres and the settings' muscles decides
-    ("none" for the study's trials; pipelines.processing.ankle_capacity.ankle_support_for). `settings`: the model's
+    ("none" for the study's trials: `ankle_support_for`). `settings`: the model's
     constants and muscles (model.defaults.ModelSettings)."""
     import time
-    from pipelines.processing.ankle_capacity import ankle_support_for
     tr, subject_model = load_inputs(processed, trial)
     support = ankle_support or ankle_support_for(tr, fibres, settings.muscles)
     t0 = time.perf_counter()
@@ -127,10 +139,3 @@ def write_result(result: Result, out: Path, stem: str, extra: dict | None = None
         write_atomic(out / f"{stem}.csv", lambda p: result.series.to_csv(p, index=False, float_format="%.10g"))
     write_text_atomic(out / f"{stem}.json", json.dumps(scalars, indent=1, default=float) + "\n")
     return out / f"{stem}.json"
-
-
-def add_muscles_option(ap: argparse.ArgumentParser) -> None:
-    """--muscles: a named muscle set or a .toml file of one's own (model.muscle_sets)."""
-    ap.add_argument("--muscles", default="study", metavar="SET",
-                    help=f"muscle set: {', '.join(MUSCLE_SETS)} or a .toml file of your own "
-                         "(default: study; model/muscle_sets.py)")

@@ -3,13 +3,13 @@ mean-activation ratio) and its two-way repeated-measures ANOVA with post hoc pai
 from __future__ import annotations
 
 import itertools
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from pipelines.recordings.conditions import CONDITIONS
+from pipelines.processing.processed import trial_meta
 
 SIMULATION_COLUMNS = [
     "sim_id", "task", "cyclist", "cadence_rpm", "torque_nm", "fibres", "cost", "seed", "status",
@@ -38,7 +38,7 @@ def _fit(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 def simulation_row(r: dict, processed: Path) -> dict:
     """One row of simulations.csv from a result's scalars and time series."""
     # the trial's metadata only: a trial whose grid is damaged still gets its row (and its error)
-    meta = json.loads((processed / r["trial"].split("_")[0] / f"{r['trial']}.json").read_text())
+    meta = trial_meta(processed, r["trial"])
     row = {"sim_id": r["sim_id"], "task": r["task"], "cyclist": meta["subject"],
            "cadence_rpm": meta.get("cadence_rpm", 0.0), "torque_nm": meta.get("torque_nm", 0.0),
            "fibres": r["fibres"], "cost": r["cost"], "seed": r.get("seed"), "status": r["status"],

@@ -58,24 +58,6 @@ def write_velocity_table(processed: Path, out: Path) -> pd.DataFrame:
     return table
 
 
-def report_lines(table: pd.DataFrame) -> list[str]:
-    """Markdown lines for the report: per condition, mean and range over cyclists of gasmed_r's
-    fibre and muscle-tendon velocity at peak pedal force (lengthening positive)."""
-    if table.empty:
-        return []
-    lines = ["| condition | cyclists | crank angle (deg) | fibre velocity (m/s) | fibre velocity (l0/s) "
-             "| muscle-tendon velocity (m/s) |", "|---|---|---|---|---|---|"]
-
-    def cell(s: pd.Series) -> str:
-        return f"{s.mean():+.3f} ({s.min():+.3f} to {s.max():+.3f})"
-
-    for cond, g in table.groupby("condition", sort=False):
-        lines.append(f"| {cond.replace('_', ' / ')} | {len(g)} | {g.crank_angle_deg.mean():.0f} | "
-                     f"{cell(g.gasmed_fibre_velocity_m_s)} | {cell(g.gasmed_fibre_velocity_l0_s)} | "
-                     f"{cell(g.gasmed_mtu_velocity_m_s)} |")
-    return lines
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pipelines.study.velocity_at_peak_force", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -83,7 +65,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("paper/results/velocity_at_peak_force.csv"))
     args = ap.parse_args(argv)
     table = write_velocity_table(args.processed, args.out)
-    print("\n".join(report_lines(table)))
+    print(table.to_string(index=False))
     print(f"wrote {args.out}")
     return 0
 
