@@ -34,7 +34,7 @@ PARAMS = ("ankle_x", "ankle_y", "ankle_z", "cs_x", "cs_y", "cs_z", "cf_x", "cf_y
           "If_x", "If_y", "If_z")
 #: The derivation's result as Python source. Committed deliberately, so that no run needs sympy
 #: (it costs 1.6 s per process); written only by `python -m pipelines.refit.skeleton_derivation`,
-#: never by importing a module; `tests/test_skeleton_cache.py` checks that it equals the derivation.
+#: never by importing a module; `tests/test_skeleton_equations.py` checks that it equals the derivation.
 GENERATED = Path(__file__).resolve().parent / "skeleton_equations.py"
 
 

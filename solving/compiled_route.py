@@ -7,7 +7,7 @@ constraints, objective and variable bounds (every Pyomo expression node has a Ca
 counterpart; named Expressions are converted once and shared), with each unfixed variable an
 entry of x and each mutable Param an entry of p. Solving a trial then only reads the Params'
 and variables' current values (`set_trial` wrote them), so a parameter update really changes
-the problem without rebuilding it (tests/test_casadi_route.py checks both).
+the problem without rebuilding it (tests/test_compiled_route.py checks both).
 
 The same conversion gives one more CasADi Function, `report`, of every quantity the model
 reports (model.reporting: the series declared with `report` and every scalar named Expression),

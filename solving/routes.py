@@ -39,7 +39,7 @@ DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
 
 #: The two routes from the Pyomo model to Ipopt (solving.solution.solve): "compiled" converts the
 #: model to CasADi once per structure (solving.compiled_route); "reference" is Pyomo's cyipopt
-#: interface. The compiled route is the default because tests/test_casadi_route.py shows both
+#: interface. The compiled route is the default because tests/test_compiled_route.py shows both
 #: reach the same optimum (relative objective difference < 1e-6) on trials of both tasks and
 #: costs. OCP_SOLVER_ROUTE overrides it.
 SOLVER_ROUTES = ("compiled", "reference")

@@ -138,7 +138,7 @@ def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None =
     if run is None:
         raise ValueError(f"unknown solver route {route!r}: use 'compiled' or 'reference'")
     if route == "compiled" and compiled_route_error():
-        # same optimum by the other route (tests/test_casadi_route.py); Result.route says which ran
+        # same optimum by the other route (tests/test_compiled_route.py); Result.route says which ran
         warnings.warn(f"compiled route unavailable in this process ({compiled_route_error()}): "
                       "solving by the reference route", stacklevel=2)
         route, run = "reference", _solve_reference

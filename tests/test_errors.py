@@ -27,7 +27,7 @@ def test_an_exception_while_solving_is_an_error_with_its_traceback(problem, monk
             raise TypeError("unsupported operand (a bug)")
 
     monkeypatch.setattr("solving.routes.make_solver", lambda options=None: Broken())
-    r = solve(problem(), route="reference")   # the compiled route's exceptions: test_casadi_route.py
+    r = solve(problem(), route="reference")   # the compiled route's exceptions: test_compiled_route.py
     assert r.status == "error" and not r.ok
     assert r.message == "TypeError: unsupported operand (a bug)"
     assert "Traceback (most recent call last)" in r.traceback and "in solve" in r.traceback

@@ -2,7 +2,7 @@
 
 Derives them with sympy (model.skeleton.symbolic_equations, Kane's method) and writes the Python
 source that the model imports, `model/skeleton_equations.py` (atomically). Run it after an edit
-of the derivation and commit the file; no other run needs sympy. `tests/test_skeleton_cache.py`
+of the derivation and commit the file; no other run needs sympy. `tests/test_skeleton_equations.py`
 checks that the committed file equals the derivation.
 """
 from __future__ import annotations
