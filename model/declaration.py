@@ -41,14 +41,16 @@ def same_snapshot(a: tuple, b: tuple) -> bool:
 def structure_key_settings(settings: ModelSettings, built_in: bool,
                            ankle_support: str = "none") -> tuple[ModelSettings, bool]:
     """What of the settings and the ankle support fixes a model's structure: the settings with
-    the cost constants put back to CostConstants' defaults when the cost is `built_in` (one of
-    model.ocp.COSTS, which read them as the Params of `add_cost_constants`; a user's own cost may read
-    m.cost_constants as numbers, so its constants stay part of the structure), and whether the
+    the cost constants put back to CostConstants' defaults and the muscle set's declared s_meta
+    left out when the cost is `built_in` (one of model.ocp.COSTS, which read them as the Params of
+    `add_cost_constants`; a user's own cost may read m.cost_constants as numbers, so its constants
+    stay part of the structure), and whether the
     plantarflexor has the strength setting's F0 ("none" and "reserve" share a structure:
     `set_ankle_support`). One model from `build_model` serves every trial, fibre combination,
     cost constant and ankle support with the same key (pipelines.study.simulation.model_for)."""
     if built_in:
-        settings = replace(settings, cost_constants=CostConstants())
+        settings = replace(settings, cost_constants=CostConstants(),
+                           muscles=replace(settings.muscles, s_meta=None))
     return settings, ankle_support == "strength"
 
 

@@ -17,8 +17,9 @@ applied as measured; both enter the skeleton through its inputs (model.skeleton)
 scaled: every variable is in SI units of order one (activations, rad, rad/s) except tau_act,
 whose values are tens of N m.
 
-Costs live in `COSTS` ("act": eq. 2.3, "meta": eq. 2.4); a cost is any function of the model that
-returns J_phy, so a user can add one without touching this module (README).
+Costs live in `COSTS` ("act": eq. 2.3, "meta": eq. 2.4, one model structure: eq. 2.3 is eq. 2.4
+under constants, `cost_act`); a cost is any function of the model that returns J_phy, so a user
+can add one without touching this module (README).
 """
 from __future__ import annotations
 
@@ -314,9 +315,6 @@ def add_last_controls(m: pyo.ConcreteModel) -> None:
     m.hold_tau = pyo.Constraint(expr=m.tau_act[last] == m.tau_act[before])
 
 
-def cost_act(m: pyo.ConcreteModel) -> pyo.Expression:
-    """min-activation, eq. 2.3: (1/T) sum_i int a_i^2 dt."""
-    return m.act_term
 
 
 def cost_meta(m: pyo.ConcreteModel) -> pyo.Expression:
@@ -330,24 +328,40 @@ def cost_meta(m: pyo.ConcreteModel) -> pyo.Expression:
     return m.J_meta_part + m.J_act_part
 
 
+#: eq. 2.4's constants under which it is eq. 2.3 (`cost_act`): no metabolic weight, the
+#: activation term unweighted and unscaled
+MIN_ACTIVATION = {"w_meta": 0.0, "w_act": 1.0, "s_act": 1.0}
+
+
+def cost_act(m: pyo.ConcreteModel) -> pyo.Expression:
+    """min-activation, eq. 2.3: A = (1/T) sum_i int a_i^2 dt (m.act_term). Declared as eq. 2.4
+    (`cost_meta`) under the constants MIN_ACTIVATION (`constants_for` puts them in): 0 s_meta M +
+    1 (1 A) is A exactly in floating point, and so are its derivatives, so the two built-in costs
+    are one model structure (one compiled solver per muscle set, one built model per worker:
+    pipelines.study.simulation.model_for). Its parts are reported as eq. 2.4's: J_meta_part = 0,
+    J_act_part = A."""
+    return cost_meta(m)
+
+
 COSTS: dict[str, Callable[[pyo.ConcreteModel], pyo.Expression]] = {"act": cost_act, "meta": cost_meta}
 
 
-#: s_meta's Param in a min-activation problem whose settings leave it open: eq. 2.3 does not read
-#: it; 1 leaves the reported meta_term_scaled equal to the unscaled term
+#: s_meta's Param in a min-activation problem whose settings leave it open: eq. 2.3 weighs the
+#: metabolic term by 0; 1 leaves the reported meta_term_scaled equal to the unscaled term
 PLACEHOLDER_S_META = 1.0
 
 
 def constants_for(settings: ModelSettings, cost: str | Callable) -> CostConstants:
     """The cost constants a problem under `cost` gets from `settings` (s_meta given:
-    ModelSettings.resolved). With no s_meta anywhere (a min-activation job's settings:
-    model.cost_scaling.settings_for_cost), eq. 2.3 (cost "act") reads none of eq. 2.4's constants,
-    so its Param holds 1 (PLACEHOLDER_S_META); any other cost is an error that says what to give."""
+    ModelSettings.resolved). Eq. 2.3 (cost "act") gets MIN_ACTIVATION in place of the settings'
+    weights and s_act, and with no s_meta anywhere (a min-activation job's settings:
+    model.cost_scaling.settings_for_cost) 1 in its Param (PLACEHOLDER_S_META: eq. 2.3 weighs the
+    metabolic term by 0); any other cost without s_meta is an error that says what to give."""
     c = settings.resolved().cost_constants
+    if cost == "act" or cost is COSTS["act"]:
+        return replace(c, s_meta=PLACEHOLDER_S_META if c.s_meta is None else c.s_meta, **MIN_ACTIVATION)
     if c.s_meta is not None:
         return c
-    if cost == "act" or cost is COSTS["act"]:
-        return replace(c, s_meta=PLACEHOLDER_S_META)
     raise MuscleSetError(f"muscle set {settings.muscles.name!r} declares no s_meta and the cost constants "
                          "give none: write `s_meta = ...` (kg m / W) into the set, or pass "
                          "CostConstants(s_meta=...); the reproduction derives it by the scaling rule "
@@ -357,8 +371,9 @@ def constants_for(settings: ModelSettings, cost: str | Callable) -> CostConstant
 def add_cost_constants(m: pyo.ConcreteModel, c: CostConstants) -> None:
     """The constants of eqs. 2.2 and 2.4 as mutable Params m.s_phy, m.s_track, m.s_meta, m.s_act,
     m.w_meta, m.w_act (dimensionless, except s_meta: kg m / W for pedalling, as
-    docs/modelling-choices.md): a muscle set brings its own s_meta, and a sweep varies w_meta,
-    without a new model structure (one compiled solver serves every value).
+    docs/modelling-choices.md): a muscle set brings its own s_meta, a sweep varies w_meta, and
+    eq. 2.3 is eq. 2.4 under MIN_ACTIVATION (`cost_act`), without a new model structure (one
+    compiled solver serves every value).
     `set_cost_constants` changes them."""
     for f in fields(CostConstants):
         m.add_component(f.name, pyo.Param(initialize=float(getattr(c, f.name)), mutable=True,
@@ -475,8 +490,9 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     t_model = time.perf_counter()
     m.structure_timings = {"declare_and_discretise_s": t_disc - t0, "equations_and_costs_s": t_model - t_disc}
     m.cost_fn = cost_fn
-    m.structure_spec = structure_spec(len(fibre_list), cost_fn, cost_fn in COSTS.values(), nodes, settings,
-                                      ankle_support)
+    built_in = cost_fn in COSTS.values()  # both declare eq. 2.4 (`cost_act`): one structure
+    m.structure_spec = structure_spec(len(fibre_list), cost_meta if built_in else cost_fn, built_in, nodes,
+                                      settings, ankle_support)
     m.built_snapshot = snapshot(m)
     m.seed = None
     return m

@@ -20,9 +20,10 @@ from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.processing.processed import load_trial
 from pipelines.processing.calibration import SubjectModel
 
-#: Built models of this process, one per structure (number of fibre types, cost, nodes, the
-#: settings and ankle support as model.declaration.structure_key_settings): a simulation only puts its
-#: fibres, cost constants, ankle support and trial into the model (model.ocp.set_fibres,
+#: Built models of this process, one per structure (number of fibre types, the cost (the two
+#: built-in ones are one: model.ocp.cost_act), nodes, the settings and ankle support as
+#: model.declaration.structure_key_settings): a simulation only puts its fibres, cost constants
+#: (which select the built-in cost), ankle support and trial into the model (model.ocp.set_fibres,
 #: set_cost_constants, set_ankle_support, set_trial), and the compiled route's solver, made with the model, is
 #: reused with it (batch workers solve many trials per process). Least recently used first.
 _MODELS: dict = {}
@@ -40,7 +41,8 @@ def model_for(fibres, cost, nodes: int, ankle_support: str = "none",
     from model.declaration import structure_key_settings
     from model.ocp import COSTS, constants_for, set_ankle_support, set_cost_constants
     n = len(FIBRE_COMBINATIONS[fibres] if isinstance(fibres, str) else tuple(fibres))
-    key = (n, cost, nodes, *structure_key_settings(settings, cost in COSTS or cost in COSTS.values(), ankle_support))
+    built_in = cost in COSTS or cost in COSTS.values()  # one structure (model.ocp.cost_act)
+    key = (n, "built-in" if built_in else cost, nodes, *structure_key_settings(settings, built_in, ankle_support))
     m = _MODELS.pop(key, None)
     if m is None:
         m = build_model(fibres, cost, nodes, ankle_support=ankle_support, settings=settings)
