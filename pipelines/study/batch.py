@@ -214,19 +214,30 @@ def clean_cache(cache: Path, keys: Iterable[str], temporary: bool = True) -> lis
     return stale
 
 
-def interleave_structures(jobs: list[Job]) -> list[Job]:
-    """The jobs reordered round-robin over model structures (costs; fibres are Params): each worker process
-    keeps one built model per structure (pipelines.study.simulation.model_for) and the compiled route
-    saves each structure's solver for other processes, so with this order the workers start on
-    different structures (each compiled once) and later load the others' solvers instead of
-    compiling the same one at the same time."""
+def structure_of(job: Job) -> tuple:
+    """What of a job's model structure the job itself says (a trial's nodes and ankle support
+    are the trial's): its number of fibre types and the settings as
+    model.declaration.structure_key_settings keeps them (the two costs are one structure:
+    model.ocp.cost_act)."""
+    from model.declaration import structure_key_settings
+    return len(job.fibre_types), structure_key_settings(job.settings, True)[0]
+
+
+def order_by_structure(jobs: list[Job]) -> list[Job]:
+    """The jobs in the order the workers take them: the first job of each model structure, the
+    structures with the most muscle units first, then the rest structure by structure, those
+    with the fewest units first. A structure's compiled solver costs seconds to make (about 6 s
+    for the triceps surae's 7 units, 4 s for the study's 3) and under one to load once another
+    process saved it (solving.compiled_route), and each worker keeps one built model per
+    structure (pipelines.study.simulation.model_for): so the workers compile different
+    structures at the start, the slowest at once, no compile lands at the batch's tail, and a
+    worker meets a structure it did not compile when its solver is long saved, not while
+    another worker is still making it."""
     groups: dict[tuple, list[Job]] = {}
     for j in jobs:
-        groups.setdefault(j.cost, []).append(j)
-    order = []
-    for k in range(max((len(g) for g in groups.values()), default=0)):
-        order += [g[k] for g in groups.values() if k < len(g)]
-    return order
+        groups.setdefault(structure_of(j), []).append(j)
+    slowest_first = sorted(groups.values(), key=lambda g: -len(muscle_units(g[0])))
+    return [g[0] for g in slowest_first] + [j for g in reversed(slowest_first) for j in g[1:]]
 
 
 def run_batch(processed: Path, cache: Path, jobs: list[Job], workers: int | None = None,
@@ -252,7 +263,7 @@ def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | N
     # one solve per cache key: two jobs of one key (the scaling rule's reference and the study's
     # own job of that trial) are one simulation
     missing = {keys[j.sim_id]: j for j in jobs if not (cache / f"{keys[j.sim_id]}.json").is_file()}
-    todo = interleave_structures(list(missing.values()))
+    todo = order_by_structure(list(missing.values()))
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()
     kinds: dict[str, int] = {}
