@@ -69,7 +69,8 @@ def test_a_parameter_update_changes_the_problem(processed):
 
 @pytest.mark.slow
 def test_a_solver_made_by_another_process_is_loaded_and_gives_the_same_optimum(processed, tmp_path):
-    from solving.compiled_route import compile_model, solve_compiled
+    from model.ocp import build_model
+    from solving.compiled_route import compile_model, ipopt_options, solve_compiled, structure_key
     tr, sm = load_inputs(processed, "C01_isometric")
     m = build_problem(tr, sm, "slow-fast", "act", seed=0)
     made = compile_model(m, cache_dir=tmp_path / "c")
@@ -81,9 +82,12 @@ def test_a_solver_made_by_another_process_is_loaded_and_gives_the_same_optimum(p
     second = solve_compiled(loaded)
     assert first[:3] == second[:3]
     np.testing.assert_allclose(first[3], second[3], rtol=0, atol=1e-12)
-    # another structure (cost) has another key; other fibres do not (they are Params)
+    # the other built-in cost is the same structure (model.ocp.cost_act: its constants are
+    # Params) and other fibres too; another number of nodes is another structure
     other = compile_model(build_problem(tr, sm, "slow-fast", "meta", seed=0), cache_dir=tmp_path / "c")
-    assert other.key != made.key and not other.loaded_from_disk
+    assert other.key == made.key and other.loaded_from_disk
+    coarser = build_model("slow-fast", "act", nodes=10)
+    assert structure_key(coarser, ipopt_options()) != made.key
     same = compile_model(build_problem(tr, sm, "mixed-mixed", "act", seed=0), cache_dir=tmp_path / "c")
     assert same.key == made.key and same.loaded_from_disk
 

@@ -184,3 +184,21 @@ def test_a_set_without_s_meta_gets_the_rules_before_its_metabolic_simulations(vi
     assert meta.status == "optimal" and meta.s_meta == pytest.approx(rule, rel=1e-12)
     # the same muscles as the study's: the rule gives the study's declared value again
     assert rule == pytest.approx(STUDY_MUSCLES.s_meta, rel=1e-5)
+
+
+def test_min_activation_is_eq_2_4_under_its_constants_exactly_and_one_structure_with_it():
+    """Eq. 2.3 is declared as eq. 2.4 with w_meta = 0, w_act = s_act = 1 (model.ocp.cost_act):
+    its J_phy is the activation term to the last bit at any point, whatever the settings'
+    weights, and the two built-in costs share one structure spec (one compiled solver)."""
+    import numpy as np
+    import pyomo.environ as pyo
+    from model.ocp import MIN_ACTIVATION, build_model
+    act = build_model("slow-fast", "act", nodes=10)
+    meta = build_model("slow-fast", "meta", nodes=10)
+    assert act.structure_spec == meta.structure_spec
+    assert {k: getattr(act, k).value for k in MIN_ACTIVATION} == MIN_ACTIVATION
+    rng = np.random.default_rng(0)
+    for v in act.component_data_objects(pyo.Var):
+        v.set_value(float(rng.uniform(0.1, 0.9)), skip_validation=True)
+    assert pyo.value(act.J_phy) == pyo.value(act.act_term) > 0
+    assert pyo.value(act.J_meta_part) == 0.0
