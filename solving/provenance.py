@@ -31,7 +31,7 @@ from typing import Iterable, Iterator, Sequence
 #: the repository's root: the packages below are found there
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: the project's own top-level packages: their modules are code a result depends on
-PROJECT_PACKAGES = ("model", "pipelines")
+PROJECT_PACKAGES = ("model", "solving", "pipelines")
 #: files beside a module (or in its data/ folder) that the module may read: part of its code
 DATA_SUFFIXES = (".json", ".toml", ".csv")
 #: files in an input folder that are not inputs: logs that tools write beside what they read

@@ -88,6 +88,8 @@ M = [
      [EDITS + "::test_a_rerun_re_solves_exactly_the_simulations_an_edit_changes"]),
  ("results-code-without-imports-in-functions", "solving/provenance.py", "    for node in ast.walk(tree):", "    for node in tree.body:",
      [EDITS + "::test_the_job_code_is_found_from_the_imports"]),
+ ("code-without-the-solving-package", "solving/provenance.py", 'PROJECT_PACKAGES = ("model", "solving", "pipelines")',
+  'PROJECT_PACKAGES = ("model", "pipelines")', [f"{EDITS}::test_the_job_code_is_found_from_the_imports"]),
  ("code-without-the-files-it-names", "solving/provenance.py", "    out = set(seen.values()) | named\n", "    out = set(seen.values())\n",
      [EDITS + "::test_the_job_code_is_found_from_the_imports"]),
  ("cache-key-written-twice", "pipelines/study/batch.py", '            if not (cache / f"{key}.json").is_file():\n', "            if True:\n",

@@ -3,6 +3,8 @@ stages, no import circles, no library code in a __main__; checked by import-lint
 fail when a lower layer imports a stage."""
 import os
 import shutil
+
+import pytest
 import subprocess
 import sys
 from pathlib import Path
@@ -24,13 +26,15 @@ def test_the_import_contract_is_kept():
     assert "3 kept, 0 broken" in p.stdout
 
 
-def test_a_model_module_importing_a_stage_breaks_it(tmp_path):
-    for part in ("model", "pipelines"):
+@pytest.mark.parametrize("module, imported", [("leg", "pipelines.reproduce"), ("ocp", "solving.solution")])
+def test_a_model_module_importing_a_layer_above_breaks_it(tmp_path, module, imported):
+    """model/ imports neither a stage nor the ways to solve it (solving/)."""
+    for part in ("model", "solving", "pipelines"):
         shutil.copytree(REPO / part, tmp_path / part, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(REPO / "pyproject.toml", tmp_path)
-    leg = tmp_path / "model" / "leg.py"
-    leg.write_text(leg.read_text() + "\n\ndef _stage():\n    import pipelines.reproduce  # noqa: F401\n")
+    source = tmp_path / "model" / f"{module}.py"
+    source.write_text(source.read_text() + f"\n\ndef _above():\n    import {imported}  # noqa: F401\n")
     p = _lint(tmp_path)
     assert p.returncode != 0
-    assert "model.leg -> pipelines.reproduce" in p.stdout
+    assert f"model.{module} -> {imported}" in p.stdout
     assert "BROKEN" in p.stdout

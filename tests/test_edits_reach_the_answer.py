@@ -47,7 +47,7 @@ EDITS = [
 
 
 def _copy_project(dst):
-    for part in ("model", "pipelines", "reference_data", "pyproject.toml"):
+    for part in ("model", "solving", "pipelines", "reference_data", "pyproject.toml"):
         src = REPO / part
         if src.is_dir():
             shutil.copytree(src, dst / part, ignore=shutil.ignore_patterns("__pycache__", "*.log"))
@@ -128,6 +128,6 @@ def test_the_job_code_is_found_from_the_imports(module):
     from solving.provenance import PROJECT_ROOT, code_files
     rel = {p.relative_to(PROJECT_ROOT).as_posix() for p in code_files([module])}
     assert {"pipelines/processing/ankle_capacity.py", "pipelines/processing/calibration.py",
-            "model/defaults.py", "model/curves.py", "model/data/muscle_paths.json",
+            "model/defaults.py", "model/curves.py", "model/data/muscle_paths.json", "solving/compiled_route.py",
             "reference_data/models/LaiUhlrich2022.osim"} <= rel
     assert not any(r.startswith("pipelines/figures/") or r.startswith("pipelines/report/") for r in rel)

@@ -11,7 +11,7 @@ from pipelines.recordings.reference_data import REPOSITORY_DATA, kautz_dir, real
 
 def test_no_source_file_names_a_folder_beside_the_repository():
     offenders = []
-    for folder in ("model", "pipelines", "bench", "tests"):
+    for folder in ("model", "solving", "pipelines", "bench", "tests"):
         for p in (REPO / folder).rglob("*.py"):
             if p.name == "test_stands_alone.py":
                 continue
