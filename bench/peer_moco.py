@@ -47,7 +47,7 @@ def project_runs(processed: Path, repeats: int) -> tuple[list[dict], "object"]:
     set-up) and warm (median of `repeats`)."""
     from model.ocp import build_model, set_trial
     from solving.solution import solve
-    from pipelines.study.simulation import load_inputs
+    from pipelines.study.one_simulation import load_inputs
     tr, sm = load_inputs(processed, TRIAL)
     t0 = time.perf_counter()
     m = build_model("slow-fast", "act", nodes=len(tr.grid) - 1)
@@ -150,7 +150,7 @@ def moco_run(processed: Path, out: Path, hessian: str) -> None:
     package the project loads."""
     import json
     from model.ocp import build_model, set_trial
-    from pipelines.study.simulation import load_inputs
+    from pipelines.study.one_simulation import load_inputs
     tr, sm = load_inputs(processed, TRIAL)
     m = build_model("slow-fast", "act", nodes=len(tr.grid) - 1)
     set_trial(m, tr, sm, seed=0)

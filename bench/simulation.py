@@ -37,7 +37,7 @@ def bench(processed: Path, task: str, trials: list[str], repeats: int, route: st
           muscles: str = "study") -> list[dict]:
     from model.ocp import build_model, set_trial
     from solving.solution import compiled, solve
-    from pipelines.study.simulation import load_inputs
+    from pipelines.study.one_simulation import load_inputs
     inputs = [load_inputs(processed, t) for t in trials if (processed / t.split("_")[0] / f"{t}.csv").is_file()]
     if not inputs:
         raise FileNotFoundError(f"{processed}: none of the trials {trials}; run python -m pipelines.processing")
@@ -150,7 +150,7 @@ def main(argv=None) -> int:
 
 
 #: the project modules the benchmark runs (what they import is found: solving.provenance)
-BENCH_CODE = ("model.ocp", "solving.solution", "solving.routes", "pipelines.study.simulation")
+BENCH_CODE = ("model.ocp", "solving.solution", "solving.routes", "pipelines.study.one_simulation")
 
 
 def inputs_key(args) -> str:

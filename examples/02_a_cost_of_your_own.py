@@ -17,7 +17,7 @@ from model.ocp import build_problem
 from solving.solution import solve
 from pipelines.figures.style import fibre_colour, plt
 from pipelines.processing.process import process_all
-from pipelines.study.simulation import load_inputs
+from pipelines.study.one_simulation import load_inputs
 from pipelines.virtual_lab.record import record_cohort
 
 

@@ -19,7 +19,7 @@ from solving.solution import solve
 from pipelines.figures.style import plt
 from pipelines.processing.process import process_cyclist_folder
 from pipelines.recordings.reference_data import real_cyclist_dir
-from pipelines.study.simulation import add_ankle_support, load_inputs
+from pipelines.study.one_simulation import add_ankle_support, load_inputs
 
 
 def main() -> None:

@@ -47,7 +47,7 @@ def structure_key_settings(settings: ModelSettings, built_in: bool,
     stay part of the structure), and whether the
     plantarflexor has the strength setting's F0 ("none" and "reserve" share a structure:
     `set_ankle_support`). One model from `build_model` serves every trial, fibre combination,
-    cost constant and ankle support with the same key (pipelines.study.simulation.model_for)."""
+    cost constant and ankle support with the same key (pipelines.study.one_simulation.model_for)."""
     if built_in:
         settings = replace(settings, cost_constants=CostConstants(),
                            muscles=replace(settings.muscles, s_meta=None))

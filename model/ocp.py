@@ -338,7 +338,7 @@ def cost_act(m: pyo.ConcreteModel) -> pyo.Expression:
     (`cost_meta`) under the constants MIN_ACTIVATION (`constants_for` puts them in): 0 s_meta M +
     1 (1 A) is A exactly in floating point, and so are its derivatives, so the two built-in costs
     are one model structure (one compiled solver per muscle set, one built model per worker:
-    pipelines.study.simulation.model_for). Its parts are reported as eq. 2.4's: J_meta_part = 0,
+    pipelines.study.one_simulation.model_for). Its parts are reported as eq. 2.4's: J_meta_part = 0,
     J_act_part = A."""
     return cost_meta(m)
 

@@ -101,7 +101,7 @@ def race_main(processed: str, cache: str, second: bool) -> None:
     """One run of run_batch on `cache` with one constructed job; prints its rows as JSON. The
     `second` run starts once the other run is writing (a temporary file is in the cache)."""
     import pipelines.study.batch as batch
-    import pipelines.study.simulation as simulate
+    import pipelines.study.one_simulation as simulate
     from pipelines.study.batch import Job, run_batch
     cache = Path(cache)
     if second:

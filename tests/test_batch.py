@@ -225,7 +225,7 @@ def _fake_result(status, seed):
 
 
 def test_a_solver_failure_is_retried_and_an_error_is_not(lab, tmp_path, monkeypatch):
-    import pipelines.study.simulation as simulate_module
+    import pipelines.study.one_simulation as simulate_module
     job = Job("x", "pedalling", "C01_60rpm_13Nm", "slow-fast", "act", 0)
     calls = []
 

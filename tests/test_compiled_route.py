@@ -8,7 +8,7 @@ import pytest
 from model.ocp import build_model, build_problem, set_trial
 from solving.solution import solve
 from pipelines.processing.process import process_all
-from pipelines.study.simulation import load_inputs
+from pipelines.study.one_simulation import load_inputs
 from pipelines.virtual_lab.record import record_cohort
 
 ACTIVATIONS = ["pf1_activation", "pf2_activation", "df_activation"]

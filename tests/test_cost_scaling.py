@@ -71,8 +71,8 @@ def test_two_settings_give_two_model_structures():
 
 
 def test_a_simulation_with_the_derived_constants_has_equal_scaled_terms_at_the_reference(virtual_lab):
-    from pipelines.study.simulation import simulate
-    from pipelines.study.simulation import reference_trial
+    from pipelines.study.one_simulation import simulate
+    from pipelines.study.one_simulation import reference_trial
     processed = virtual_lab[0] / "processed"
     trial, _ = reference_trial(processed)
     assert trial == "C01_60rpm_13Nm"
@@ -121,7 +121,7 @@ def test_the_defaults_are_the_studys_constants_and_each_named_set_declares_the_r
     written with). Fails after an edit that changes a set's reference terms (a curve, an
     efficiency, the muscles, the lab): declare the rule's new value (the report names it)."""
     from model.defaults import MUSCLE_SETS, REFERENCE_SIMULATION
-    from pipelines.study.simulation import simulate
+    from pipelines.study.one_simulation import simulate
     processed = virtual_lab[0] / "processed"
     cyclist, condition, fibres = REFERENCE_SIMULATION
     for muscles in MUSCLE_SETS.values():
@@ -140,7 +140,7 @@ def test_build_problem_with_the_defaults_is_the_studys_own_simulation(virtual_la
     from model.ocp import build_problem
     from solving.solution import solve
     from pipelines.study.run import run_simulations
-    from pipelines.study.simulation import load_inputs
+    from pipelines.study.one_simulation import load_inputs
     processed = virtual_lab[0] / "processed"
     sims, *_ = run_simulations(processed, tmp_path / "out", tmp_path / "cache", workers=1,
                                only=["C01", "60rpm_13Nm", "slow-fast", "meta", "pedalling"], sensitivity=False,

@@ -29,7 +29,7 @@ META = {s for s in ALL if s.endswith("_meta")}
 #: (what is edited, file, text, replacement, the simulations whose problem it changes)
 EDITS = [
     ("a curve constant", "model/defaults.py", "    gamma: float = 0.45", "    gamma: float = 0.5", ALL),
-    ("the ankle-support decision", "pipelines/study/simulation.py", None,
+    ("the ankle-support decision", "pipelines/study/one_simulation.py", None,
      '\n\ndef ankle_support_for(trial, fibres, muscles=STUDY_MUSCLES) -> str:  # edited\n    return "reserve"\n', ALL),
     ("the calibration", "pipelines/processing/calibration.py",
      "    return {n: fr * subject.mass for n, fr in fractions.items()}",
@@ -121,7 +121,7 @@ def test_a_rerun_re_solves_exactly_the_simulations_an_edit_changes(tmp_path):
     assert set(sims.ankle_support) == {"none"}
 
 
-@pytest.mark.parametrize("module", ["pipelines.study.simulation"])
+@pytest.mark.parametrize("module", ["pipelines.study.one_simulation"])
 def test_the_job_code_is_found_from_the_imports(module):
     """The files the results cache covers are found from the job's imports, at any depth (imports
     inside functions too) and with the data the modules read, the reference model among them."""

@@ -5,7 +5,7 @@ import pytest
 import solving.solution as results
 from model.ocp import build_problem
 from solving.solution import solve
-from pipelines.study.simulation import load_inputs
+from pipelines.study.one_simulation import load_inputs
 
 
 @pytest.fixture(scope="module")

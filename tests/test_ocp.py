@@ -10,7 +10,7 @@ from model.ocp import build_problem, consistent_velocities
 from solving.solution import solve
 from model.skeleton import generalised_forces, thigh_inputs
 from pipelines.simulate import main as simulate_main
-from pipelines.study.simulation import load_inputs
+from pipelines.study.one_simulation import load_inputs
 
 
 @pytest.fixture(scope="module")

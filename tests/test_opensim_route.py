@@ -191,7 +191,7 @@ def test_reserve_acts_where_the_muscles_cannot(processed):
 
     from model.ocp import build_problem
     from solving.solution import solve
-    from pipelines.study.simulation import add_ankle_support, load_inputs
+    from pipelines.study.one_simulation import add_ankle_support, load_inputs
     trial, model = load_inputs(processed, "W01_s01c0101")
     for seed in (0, 101, 202):
         m = build_problem(trial, model, "mixed-mixed", "act", seed=seed, ankle_support="reserve")
@@ -219,7 +219,7 @@ def test_strength_setting_and_study_trials_without_support(processed):
 
     from model.defaults import GASMED, TRICEPS_SURAE_F0
     from model.ocp import build_problem
-    from pipelines.study.simulation import load_inputs
+    from pipelines.study.one_simulation import load_inputs
     trial, model = load_inputs(processed, "W01_s01c0101")
     m = build_problem(trial, model, "slow-fast", "act", ankle_support="strength")
     assert sum(u.mtu.F0 for u in m.units if u.name.startswith("pf")) == pytest.approx(TRICEPS_SURAE_F0)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from model.skeleton import generalised_forces, thigh_inputs
-from pipelines.study.simulation import load_inputs
+from pipelines.study.one_simulation import load_inputs
 
 SKELETON_TOLERANCE_NM = 2e-3  # the RMS that tests/test_ocp.py allows
 

@@ -40,7 +40,7 @@ from model.muscle_tendon_unit import fibre_length, fibre_velocity, normalised_sh
 from model.ocp import build_problem
 from solving.solution import solve
 from model.skeleton import generalised_forces, thigh_inputs
-from pipelines.study.simulation import load_inputs
+from pipelines.study.one_simulation import load_inputs
 
 #: unit -> (OpenSim path, fibre type, share of that muscle's F0), per muscle set and fibre
 #: combination (study 2.4; the triceps-surae set: each muscle split as the study splits gasmed_r)

@@ -55,7 +55,7 @@ def add_ankle_checks(meta: dict, grid: pd.DataFrame, csv: Path, support_if_excee
     (model.defaults.MUSCLE_SETS), and the ankle support its simulations with the study's muscles
     use: "none" for the study's trials, `support_if_exceeded` for others whose demand exceeds
     the capacity. Simulations decide it again for their own fibres and muscles
-    (pipelines.study.simulation.ankle_support_for), from `ankle_support_if_exceeded`."""
+    (pipelines.study.one_simulation.ankle_support_for), from `ankle_support_if_exceeded`."""
     from pipelines.processing.processed import ProcessedTrial
     from pipelines.processing.ankle_capacity import capacity_check, check_all
     trial = ProcessedTrial(meta=meta, grid=grid, path=csv)

@@ -104,7 +104,7 @@ class DaskExecutor:
 
     `scheduler=None` starts a LocalCluster when `run` first has tasks: `workers` processes
     (default: the machine's cores, and never more than the tasks) of one thread each (Pyomo models
-    and pipelines.study.simulation's per-process models are not thread-safe), without the dashboard, on
+    and pipelines.study.one_simulation's per-process models are not thread-safe), without the dashboard, on
     127.0.0.1, closed on exit. The workers are spawned: fresh interpreters with the parent's
     environment, its working directory and sys.path (so `model` and `pipelines` import from the
     same checkout). `scheduler="tcp://host:8786"` sends the tasks to that cluster

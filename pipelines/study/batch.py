@@ -34,7 +34,7 @@ from pipelines.processing.processed import trial_meta, trial_metas
 
 #: the module whose `simulate` a job runs (it builds the problem, from the trial on, and solves
 #: it): what it imports, at any depth, is the code a result depends on
-JOB_CODE = ("pipelines.study.simulation",)
+JOB_CODE = ("pipelines.study.one_simulation",)
 #: lock files in the cache folder (no leading dot: that marks temporary files). Every run holds
 #: RUN_LOCK shared; a run that can take it exclusively at its start is alone and may remove
 #: temporary files. WRITE_LOCK is held while one result is written.
@@ -133,7 +133,7 @@ def run_job(job: Job, processed: Path, key: str) -> tuple:
     returns the result and its metadata. Writes nothing: the parent caches a result once it has
     it whole."""
     from solving.solution import error_result
-    from pipelines.study.simulation import simulate
+    from pipelines.study.one_simulation import simulate
     t0 = time.perf_counter()
     attempts = []
     for seed in (job.seed, *RETRY_SEEDS):
@@ -185,7 +185,7 @@ def record_outcome(outcome: Outcome, cache: Path) -> str:
     means a whole result) or write its crash file; returns the classification. A result is
     written once: under WRITE_LOCK, and not if another run has written that key meanwhile
     (its pair stays whole; a reader that has its JSON never gets another run's series)."""
-    from pipelines.study.simulation import write_result
+    from pipelines.study.one_simulation import write_result
     kind = classify(outcome)
     key = outcome.key
     with file_lock(cache / WRITE_LOCK):
@@ -229,7 +229,7 @@ def order_by_structure(jobs: list[Job]) -> list[Job]:
     with the fewest units first. A structure's compiled solver costs seconds to make (about 6 s
     for the triceps surae's 7 units, 4 s for the study's 3) and under one to load once another
     process saved it (solving.compiled_route), and each worker keeps one built model per
-    structure (pipelines.study.simulation.model_for): so the workers compile different
+    structure (pipelines.study.one_simulation.model_for): so the workers compile different
     structures at the start, the slowest at once, no compile lands at the batch's tail, and a
     worker meets a structure it did not compile when its solver is long saved, not while
     another worker is still making it."""

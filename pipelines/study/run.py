@@ -25,7 +25,7 @@ from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.study.batch import Job, merge_batch_stats, run_batch, study_jobs
 from pipelines.runtime.executor import SchedulerUnreachable, add_scheduler_option, executor_note, make_executor
 from pipelines.study.model_options import add_model_options, settings_from
-from pipelines.study.simulation import reference_trial
+from pipelines.study.one_simulation import reference_trial
 from pipelines.study.statistics import simulations_table
 
 
