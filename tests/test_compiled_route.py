@@ -259,11 +259,7 @@ def test_an_edited_declaration_is_what_is_reported(processed, route):
 
 @pytest.mark.slow
 def test_a_users_term_is_reported(processed):
-    import pyomo.environ as pyo
-
-    def fatigue(m):
-        m.J_fatigue = pyo.Expression(expr=sum(m.h * m.a[i, t] ** 3 for i in m.UNITS for t in m.interior) / m.T)
-        return m.J_fatigue
+    from user_costs import fatigue
 
     tr, sm = load_inputs(processed, "C01_isometric")
     fast = solve(build_problem(tr, sm, "slow-fast", fatigue, seed=0), route="compiled")

@@ -75,11 +75,7 @@ def test_a_failed_solve_is_marked_failed_and_leaves_no_time_series(processed, tm
 
 @pytest.mark.slow
 def test_a_user_defined_cost(processed):
-    # the README's example: a fatigue-like cost, sum of the integrals of a^3, named as a scalar
-    # Expression, so it is a reported term with no other file edited
-    def fatigue(m):
-        m.J_fatigue = pyo.Expression(expr=sum(m.h * m.a[i, t] ** 3 for i in m.UNITS for t in m.interior) / m.T)
-        return m.J_fatigue
+    from user_costs import fatigue  # the README's example
 
     tr, sm = load_inputs(processed, "C01_60rpm_13Nm")
     r = solve(build_problem(tr, sm, "slow-fast", fatigue, seed=0))
