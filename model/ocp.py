@@ -315,8 +315,6 @@ def add_last_controls(m: pyo.ConcreteModel) -> None:
     m.hold_tau = pyo.Constraint(expr=m.tau_act[last] == m.tau_act[before])
 
 
-
-
 def cost_meta(m: pyo.ConcreteModel) -> pyo.Expression:
     """min-metabolic-activation, eq. 2.4: w_meta s_meta M + w_act s_act A, with M the metabolic
     integral normalised by m.meta_norm (mass times pedal distance; for the isometric task,
