@@ -12,7 +12,7 @@ export PYOMO_CONFIG_DIR := $(PYOMO_DIR)
 .PHONY: setup test reproduce robustness map clean
 
 setup: $(VENV)/.installed $(PYNUMERO_LIB)
-	@$(PY) -m pipelines.runtime.check_setup
+	@$(PY) -m pipelines.runtime.check_setup --if-stale
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
