@@ -27,8 +27,8 @@ def private_solver_cache(request, tmp_path, monkeypatch):
     from solving.routes import compiled_route_error
     assert compiled_route_error() is None, f"casadi does not load in the tests' process: {compiled_route_error()}"
     monkeypatch.setattr("solving.compiled_route.COMPILED_DIR", tmp_path / "compiled")
-    import solving.compiled_route as R
-    monkeypatch.setattr(R.compile_model, "__defaults__", (None, tmp_path / "compiled"))
+    from solving.compiled_route import compile_model
+    monkeypatch.setattr(compile_model, "__defaults__", (None, tmp_path / "compiled"))
 
 
 @pytest.mark.slow
@@ -311,7 +311,6 @@ def test_no_edit_of_a_built_model_reuses_a_solver_made_for_another_problem(proce
     else:
         assert cp.key != unedited.key and not cp.loaded_from_disk
     # this process: solved unedited first, then edited in place
-    import solving.compiled_route as R
     m2 = build_problem(tr, sm, "slow-fast", "act", seed=0)
     first = solve(m2, route="compiled")
     change(m2)
@@ -325,5 +324,5 @@ def test_no_edit_of_a_built_model_reuses_a_solver_made_for_another_problem(proce
     # and the same edit made in a third model loads the edited problem's own saved solver
     m3 = build_problem(tr, sm, "slow-fast", "act", seed=0)
     change(m3)
-    again_cp = R.compile_model(m3, cache_dir=cache)
+    again_cp = compile_model(m3, cache_dir=cache)
     assert again_cp.key == cp.key and again_cp.loaded_from_disk
