@@ -121,7 +121,7 @@ def test_the_stages_code_includes_what_a_user_edits():
             "pipelines/recordings/markersets/virtual_lab.toml", "pipelines/processing/opensim_cyclist.py"} <= rel(PROCESSING_CODE)
     assert "pipelines/figures/paper.py" in rel(FIGURES_CODE)
     assert {"pipelines/figures/results.py", "pipelines/figures/real_cyclist.py"} <= rel(RESULT_FIGURES_CODE)
-    assert "pipelines/study/statistics.py" in rel(STATISTICS_CODE)
+    assert {"pipelines/study/statistics.py", "pipelines/study/run.py"} <= rel(STATISTICS_CODE)
     assert {"pipelines/virtual_lab/session.py", "pipelines/figures/virtual_lab.py",
             "pipelines/virtual_lab/data/measured_kinematics.json"} <= rel(VIRTUAL_LAB_CODE)
 

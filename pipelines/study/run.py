@@ -164,9 +164,9 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
         s.muscles.name: info | {"settings": s} for s, info in zip(others, scaling[1:])}}
 
 
-#: the code Table 1 and its statistics are computed by (what it imports is found:
-#: pipelines.runtime.stage_cache)
-STATISTICS_CODE = ("pipelines.study.statistics",)
+#: the code Table 1 and its statistics are computed and written by (`study_statistics` here;
+#: what they import is found: pipelines.runtime.stage_cache)
+STATISTICS_CODE = ("pipelines.study.statistics", "pipelines.study.run")
 TABLES = ("table1", "table1_stats")
 
 
