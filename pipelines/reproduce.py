@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -60,12 +61,14 @@ class RunLog:
     study: StudyResult | None = None
     figures: list[Path] = field(default_factory=list)
     failed_figures: dict[str, str] = field(default_factory=dict)
+    real_cyclists: "RealCyclists | None" = None  # started before the stages (main)
 
 
 StageFn = tuple[str, Callable[[Options, RunLog], None]]
 #: the stage modules a stage runs (what they import is found by pipelines.runtime.stage_cache)
-PROCESSING_CODE = ("pipelines.processing.process", "pipelines.processing.opensim_cyclist",
-                   "pipelines.study.velocity_at_peak_force")
+PROCESSING_CODE = ("pipelines.processing.process",)
+REAL_CYCLISTS_CODE = ("pipelines.processing.process", "pipelines.processing.opensim_cyclist")
+VELOCITY_CODE = ("pipelines.study.velocity_at_peak_force",)
 VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.record", "pipelines.figures.virtual_lab")
 FIGURES_CODE = ("pipelines.figures.paper",)
 RESULT_FIGURES_CODE = ("pipelines.figures.results", "pipelines.figures.real_cyclist")
@@ -116,69 +119,102 @@ def _virtual_lab(args: Options, log: RunLog) -> None:
 
 
 def _processing_stage(args: Options) -> Stage:
-    """Processing's inputs: the recordings, the lab's truth (validation), the reference data (the
-    reference model, the real cyclist) and the real cyclist's folder; its options as given."""
+    """Processing's inputs: the cohort's recordings, the lab's truth (validation) and the
+    reference data (the reference model); its options as given. The real cyclists have a stage
+    of their own (`_real_cyclists_stage`)."""
     from pipelines.recordings.reference_data import reference_dir
     return Stage("processing", stamp_path(args.processed, "processing"),
-                 inputs=[args.raw, args.truth, reference_dir(), *args.real_cyclists], code=PROCESSING_CODE,
+                 inputs=[args.raw, args.truth, reference_dir()], code=PROCESSING_CODE,
                  options={"raw": str(args.raw), "truth": str(args.truth), "processed": str(args.processed),
-                          "out": str(args.out), "allow": sorted(args.allow), "rotate_lab": args.rotate_lab,
-                          "real_cyclists": [str(f) for f in args.real_cyclists]})
+                          "out": str(args.out), "allow": sorted(args.allow), "rotate_lab": args.rotate_lab})
 
 
 def _process(args: Options, log: RunLog) -> None:
-    """Process the recordings and the real cyclist; reused (nothing rewritten) when the stamp
-    matches, reporting the trials that failed when it ran."""
+    """Process the cohort's recordings, reused (nothing rewritten) when its stamp matches,
+    reporting the trials that failed when it ran; then wait for the real cyclists (started
+    before the virtual lab: `_start_real_cyclists`, or here if they were not) and write the
+    velocity table of every processed trial."""
+    real = log.real_cyclists or _start_real_cyclists(args)
     stage = _processing_stage(args)
     record = stage.up_to_date()
-    if record is not None:
-        return _reused(log, "processing", record)
+    try:
+        if record is not None:
+            _reused(log, "processing", record)
+        else:
+            _process_cohort(args, log, stage)
+    finally:  # the real cyclists' folders are whole before anything reads data/processed
+        real_reused = _finish_real_cyclists(log, real)
+    if record is None or not real_reused:
+        log.reused.discard("processing")
+    velocity = _velocity_stage(args)
+    if velocity.up_to_date() is None and any(args.processed.glob("*/*.csv")):
+        from pipelines.study.velocity_at_peak_force import write_velocity_table
+        velocity.begin()
+        table = args.out / "results" / "velocity_at_peak_force.csv"
+        write_velocity_table(args.processed, table)
+        velocity.done([table])
+        print(f"  wrote {table}")
+
+
+def _process_cohort(args: Options, log: RunLog, stage: Stage) -> None:
+    """Processing proper, of the recordings in --raw (pipelines.processing.process); stamps the
+    stage with the trials that failed (name: why)."""
+    import json
+    from pipelines.processing.process import main as process
     stage.begin()
     problems_before = len(log.problems)
     validation = args.out / "results" / "pipeline_validation.csv"
-    velocity = args.out / "results" / "velocity_at_peak_force.csv"
-    failed = _process_recordings(args, log, validation, velocity)
-    # what a reuse reports again: the same problems, with the trials that failed and why
-    lines = [f"  FAILED {name}: {why}" for name, why in failed.items()]
-    stage.done([args.processed, validation, velocity],
-               {"problems": log.problems[problems_before:], "lines": lines, "failed": failed})
-
-
-def _process_recordings(args: Options, log: RunLog, validation: Path, velocity: Path) -> dict[str, str]:
-    """Processing proper: the cohort here, the real cyclist beside it in a process of its own
-    (it runs OpenSim); then the velocity table of every processed trial. Returns the trials
-    that failed (name: why), the real cyclist's too."""
-    import json
-    from pipelines.processing.process import main as process
     argv = ["--raw", str(args.raw), "--out", str(args.processed), "--validation", str(validation)]
     if any(args.truth.glob("*/*_truth.json")):
         argv += ["--truth", str(args.truth)]
     argv += [x for check in args.allow for x in ("--allow", check)]
     argv += ["--rotate-lab"] if args.rotate_lab else []
-    real = _start_real_cyclists(args)
-    try:
-        if process(argv) != 0:
-            log.problems.append("processing: some trials failed (listed above)")
-            print("  some trials failed (listed above); the rest goes on")
-    finally:  # the real cyclists' folders are whole before anything reads data/processed
-        real_failed = _finish_real_cyclists(log, real)
-    if any(args.processed.glob("*/*.csv")):
-        from pipelines.study.velocity_at_peak_force import write_velocity_table
-        write_velocity_table(args.processed, velocity)
-        print(f"  wrote {velocity}")
+    if process(argv) != 0:
+        log.problems.append("processing: some trials failed (listed above)")
+        print("  some trials failed (listed above); the rest goes on")
     report = args.processed / "processing_report.json"
     failed = json.loads(report.read_text())["failed"] if report.is_file() else {}
-    return failed | real_failed
+    cohort = [args.processed / d.name for d in sorted(args.raw.iterdir()) if d.is_dir()] if args.raw.is_dir() else []
+    # what a reuse reports again: the same problems, with the trials that failed and why
+    stage.done([*cohort, report, validation],
+               {"problems": log.problems[problems_before:],
+                "lines": [f"  FAILED {name}: {why}" for name, why in failed.items()]})
 
 
-def _start_real_cyclists(args: Options):
+def _velocity_stage(args: Options) -> Stage:
+    return Stage("velocity table", stamp_path(args.processed, "velocity"), inputs=[args.processed],
+                 code=VELOCITY_CODE, options={"out": str(args.out)})
+
+
+@dataclass
+class RealCyclists:
+    """The real cyclists' processing, started beside the virtual lab and the cohort
+    (`_start_real_cyclists`) and waited for by `_finish_real_cyclists`."""
+
+    stage: Stage
+    folders: list[tuple[str, Path]]   # (id, folder) of each cyclist processed
+    outputs: list[Path]               # their folders in --processed
+    record: dict | None = None        # the last run's record, when its stamp matched
+    job: Future | None = None         # the Report of this run's, when it did not
+
+
+def _real_cyclists_stage(args: Options, folders: list[tuple[str, Path]]) -> Stage:
+    """The real cyclists' inputs: their folders and the reference data (the reference model);
+    their outputs are their folders in --processed."""
+    from pipelines.recordings.reference_data import reference_dir
+    return Stage("real cyclists", stamp_path(args.processed, "real_cyclists"),
+                 inputs=[reference_dir(), *(f for _, f in folders)], code=REAL_CYCLISTS_CODE,
+                 options={"processed": str(args.processed), "allow": sorted(args.allow),
+                          "rotate_lab": args.rotate_lab, "cyclists": [[i, str(f)] for i, f in folders]})
+
+
+def _start_real_cyclists(args: Options) -> RealCyclists:
     """The real cyclists (reference_data/: the OpenSim route's seated sprint, the raw files of a
-    standing cyclist) beside the cohort, one after the other in a process of their own (the first
-    runs OpenSim), each unless --raw already holds a cyclist of its id: ([(id, folder)], Future of
-    their Report) or None."""
+    standing cyclist), one after the other in a process of their own (the first runs OpenSim),
+    each unless --raw already holds a cyclist of its id; nothing runs when their stamp matches.
+    They read nothing the virtual lab or the cohort's processing writes, so they start before
+    both and use the core those leave idle."""
     import json
-    from pipelines.processing.process import Options, process_cyclist_folders
-    from pipelines.runtime.own_process import start_in_own_process
     folders = []
     for folder in args.real_cyclists:
         subject = next(Path(folder).glob("*_subject.json"), None)
@@ -188,34 +224,51 @@ def _start_real_cyclists(args: Options):
         sid = json.loads(subject.read_text())["id"]
         if not (args.raw / sid).is_dir():
             folders.append((sid, Path(folder)))
-    if not folders:
-        return None
+    stage = _real_cyclists_stage(args, folders)
+    outputs = [args.processed / sid for sid, _ in folders]
+    record = stage.up_to_date()
+    if record is not None or not folders:
+        return RealCyclists(stage, folders, outputs, record or {})
+    from pipelines.processing.process import Options, process_cyclist_folders  # SciPy's import: only to run
+    from pipelines.runtime.own_process import start_in_own_process
+    stage.begin()
     options = Options(allow=frozenset(args.allow), rotate_lab=args.rotate_lab)
-    return folders, start_in_own_process(process_cyclist_folders, [f for _, f in folders],
-                                         args.processed, options)
+    return RealCyclists(stage, folders, outputs, job=start_in_own_process(
+        process_cyclist_folders, [f for _, f in folders], args.processed, options))
 
 
-def _finish_real_cyclists(log: RunLog, started) -> dict[str, str]:
-    """Wait for the real cyclists; their failed trials (name: why)."""
-    if started is None:
-        return {}
-    folders, job = started
+def _finish_real_cyclists(log: RunLog, started: RealCyclists) -> bool:
+    """Wait for the real cyclists, say what became of each (and report again what a reused
+    run found), and stamp their stage; whether it was reused."""
+    if started.job is None:
+        if started.folders:
+            print("  the real cyclists: up to date")
+        for line in started.record.get("lines", []):
+            print(line)
+        log.problems += started.record.get("problems", [])
+        return True
+    folders = started.folders
     try:
-        report = job.result()
+        report = started.job.result()
         processed, failed = list(report.processed), dict(report.failed)
     except Exception as exc:  # noqa: BLE001 - as process_subject reports a cyclist's unexpected fault
         processed = []
         failed = {f"{sid} (all trials)": f"{folder}: unexpected {type(exc).__name__}: {exc}" for sid, folder in folders}
         for name, why in failed.items():
             print(f"FAILED {name}: {why}", file=sys.stderr)
+    lines, problems = [f"  FAILED {name}: {why}" for name, why in failed.items()], []
     for sid, folder in folders:
         n = sum(p.split("_")[0] == sid for p in processed)
         bad = [k for k in failed if k.split("_")[0].split(" ")[0] == sid]
-        print(f"  the real cyclist {sid} ({folder}): {n} trials processed"
-              + (f", {len(bad)} failed (above)" if bad else ""))
+        line = (f"  the real cyclist {sid} ({folder}): {n} trials processed"
+                + (f", {len(bad)} failed (above)" if bad else ""))
+        print(line)
+        lines.append(line)
         if bad:
-            log.problems.append(f"the real cyclist {sid}: {len(bad)} trials failed (listed above)")
-    return failed
+            problems.append(f"the real cyclist {sid}: {len(bad)} trials failed (listed above)")
+    log.problems += problems
+    started.stage.done(started.outputs, {"problems": problems, "lines": lines})
+    return False
 
 
 def _figure_stage(args: Options, name: str) -> Stage:
@@ -383,6 +436,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     log = RunLog()
     timings: list[tuple[str, float]] = []
+    try:  # they read nothing the virtual lab writes: they run beside it
+        log.real_cyclists = _start_real_cyclists(args)
+    except Exception:  # noqa: BLE001 - tried again, and reported, by the processing stage
+        pass
     try:
         for name, run in STAGES + ([BENCHMARK_STAGE] if args.benchmark else []):
             print(f"[{name}]")

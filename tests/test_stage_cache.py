@@ -176,6 +176,30 @@ def test_processing_options_are_part_of_its_stamp(tmp_path):
         assert _processing_stage(replace(args, **{option: value})).up_to_date() is None, option
 
 
+
+def test_the_real_cyclists_are_stamped_apart_from_the_cohort(tmp_path):
+    """The real cyclists run beside the virtual lab, before the cohort's recordings exist: their
+    stamp holds their folders and options, the cohort's its recordings, and neither the other's;
+    a real cyclist whose stamp matches is not started."""
+    from pipelines.reproduce import _real_cyclists_stage, _start_real_cyclists
+    raw, real = tmp_path / "raw", tmp_path / "real"
+    raw.mkdir()
+    real.mkdir()
+    (raw / "x.txt").write_text("x")
+    (real / "R01_subject.json").write_text('{"id": "R01"}')
+    (real / "trial.txt").write_text("1")
+    args = _args(tmp_path, raw, real_cyclists=(real,))
+    cohort, cyclists = _processing_stage(args), _real_cyclists_stage(args, [("R01", real)])
+    cohort.done([])
+    cyclists.done([])
+    assert _start_real_cyclists(args).job is None   # up to date: nothing started
+    (real / "trial.txt").write_text("2")
+    assert cohort.up_to_date() is not None and cyclists.up_to_date() is None
+    cyclists.done([])
+    (raw / "x.txt").write_text("y")
+    assert cohort.up_to_date() is None and cyclists.up_to_date() is not None
+    assert _real_cyclists_stage(replace(args, allow=("cadence",)), [("R01", real)]).up_to_date() is None
+
 # --- the solver-chain check, stamped ---------------------------------------------------------------
 
 @pytest.fixture

@@ -43,11 +43,9 @@ from pathlib import Path
 import numpy as np
 
 from pipelines.processing.filtering import lowpass
+from pipelines.processing.pipeline_settings import CADENCE_LOWPASS_HZ
 from pipelines.processing.rigid import fit_poses
 
-#: low-pass of both angular speeds in the cadence step, Hz: below the twice-a-revolution rhythm
-#: of a pedalling cadence (2 Hz at 60 rpm) and above the revolution-to-revolution changes
-CADENCE_LOWPASS_HZ = 1.0
 #: the sub-frame refinement's step, in marker frames
 FINE_STEP_FRAMES = 0.1
 #: an angle channel's noise about a held value, rad: 0.2 deg, ten times the lab's file's

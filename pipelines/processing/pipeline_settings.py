@@ -84,6 +84,9 @@ CRANK_CIRCLE_MAX_RMS_M = 0.005
 #: instrumented crank and do not say where the channel's zero lies (a force channel of another
 #: crank or none gives a spread direction; the lab's trial: 0.989)
 CRANK_FORCE_MIN_CONCENTRATION = 0.9
+#: low-pass of both angular speeds in the cadence step, Hz: below the twice-a-revolution rhythm
+#: of a pedalling cadence (2 Hz at 60 rpm) and above the revolution-to-revolution changes
+CADENCE_LOWPASS_HZ = 1.0
 #: the time offset's cadence step: the foot's and the ergometer's cadences must correlate at the
 #: offset found by at least this much more than at any other peak a second or more away, or the
 #: offset is ambiguous (a steady cadence lets a shift in time pass for one of the angle's zero).

@@ -9,7 +9,6 @@ import numpy as np
 import pandas as pd
 
 from pipelines.processing import pipeline_settings as ps
-from pipelines.processing.crank_from_angle import CADENCE_LOWPASS_HZ
 from pipelines.processing.processed import load_trial
 from pipelines.study.emg_comparison import ACTIVE_FLOOR, BURST_THRESHOLD, TONIC_FLOOR
 
@@ -43,7 +42,7 @@ def _route_lines(meta: dict) -> list[str]:
         "as accurate as the force is vertical where it is large, some degrees); the tangential channel drives "
         f"the crank when {'positive' if c['tangential_sign'] > 0 else 'negative'}, the radial is positive "
         f"{'outward' if c['radial_sign'] > 0 else 'toward the crank centre'}.",
-        f"- Alignment: the cadences (below {CADENCE_LOWPASS_HZ:g} Hz) correlate best with the ergometer's clock "
+        f"- Alignment: the cadences (below {ps.CADENCE_LOWPASS_HZ:g} Hz) correlate best with the ergometer's clock "
         f"{c['cadence_offset_s']:+.3f} s from the markers' (r {c['cadence_r']:.2f}, {c['cadence_margin']:.2f} above any "
         f"other peak a second away; bound {ps.CRANK_FIT_MIN_MARGIN:g}); with the zero fixed, the foot's crank angle "
         f"meets the channel's at {c['offset_s']:+.3f} s, to {deg(c['angle_rms_rad']):.1f} deg RMS (bound "
