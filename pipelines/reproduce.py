@@ -25,7 +25,7 @@ from typing import Callable, Sequence
 from model.defaults import ModelSettings
 from model.muscle_sets import MuscleSetError
 from pipelines import REPOSITORY
-from pipelines.runtime.executor import add_scheduler_option, executor_note
+from pipelines.runtime.executor import add_scheduler_option, executor_note, make_executor
 from pipelines.runtime.stage_cache import Stage, stamp_path
 from pipelines.study.model_options import add_model_options, settings_from
 from pipelines.study.run import StudyResult
@@ -307,8 +307,21 @@ def _study(args: Options, log: RunLog) -> None:
     tables), then figures 2 and 4-7 and the real cyclist's, reused when simulations.csv, the
     results' time series, the processed trials and the figures' code are unchanged."""
     from pipelines.study.run import run_study
-    study = run_study(args.processed, args.out, args.cache, args.jobs, args.only,
-                      settings=args.settings, scheduler=args.scheduler)
+    with make_executor(args.jobs, args.scheduler) as ex:  # the batch's workers then draw the figures
+        study = run_study(args.processed, args.out, args.cache, args.jobs, args.only,
+                          settings=args.settings, scheduler=args.scheduler, executor=ex)
+        _summarise_batch(study, log)
+        log.study = study
+        log.figures, log.failed_figures, figures_reused = _result_figures(args, study, ex)
+    if study.batch["solved"] == 0 and study.statistics_reused and figures_reused:  # nothing solved, nothing redrawn
+        log.reused.add("simulations")
+    for name, why in log.failed_figures.items():
+        print(f"  figure {name} failed: {why}")
+        log.problems.append(f"figure {name}: {why}")
+
+
+def _summarise_batch(study: StudyResult, log: RunLog) -> None:
+    """The batch's line of the stage's output, its errors, and a problem if any failed."""
     sims, batch = study.sims, study.batch
     extra = batch["solved"] + batch["cached"] - len(sims)  # the scaling rule's references of other sets
     print(f"  {len(sims)} simulations" + (f" and {extra} scaling-rule reference{'s' * (extra > 1)}" if extra > 0 else "")
@@ -318,18 +331,12 @@ def _study(args: Options, log: RunLog) -> None:
         print(f"  error in {r.sim_id}: {r.message}")
     if (sims.status != "optimal").any():
         log.problems.append(f"simulations: {(sims.status != 'optimal').sum()} failed")
-    log.study = study
-    log.figures, log.failed_figures, figures_reused = _result_figures(args, study)
-    if batch["solved"] == 0 and study.statistics_reused and figures_reused:  # nothing solved, nothing redrawn
-        log.reused.add("simulations")
-    for name, why in log.failed_figures.items():
-        print(f"  figure {name} failed: {why}")
-        log.problems.append(f"figure {name}: {why}")
 
 
-def _result_figures(args: Options, study: StudyResult) -> tuple[list[Path], dict[str, str], bool]:
-    """The figures of the study's results, or those the last run drew from the same results:
-    (paths, {figure: why it failed}, reused)."""
+def _result_figures(args: Options, study: StudyResult, executor=None) -> tuple[list[Path], dict[str, str], bool]:
+    """The figures of the study's results (drawn on `executor`'s workers where they share this
+    machine's files: pipelines.figures.results.study_figures), or those the last run drew from
+    the same results: (paths, {figure: why it failed}, reused)."""
     series = [Path(r["series_file"]) for r in study.rows.values() if r.get("series_file")]
     stage = Stage("result figures", stamp_path(args.out / "figures", "results"),
                   inputs=[args.out / "results" / "simulations.csv", args.processed, *series],
@@ -340,7 +347,7 @@ def _result_figures(args: Options, study: StudyResult) -> tuple[list[Path], dict
         return [Path(p) for p in record["figures"]], {}, True
     stage.begin()
     from pipelines.figures.results import study_figures
-    figures, failed = study_figures(study, args.processed, args.out)
+    figures, failed = study_figures(study, args.processed, args.out, executor=executor)
     if not failed:  # a figure that failed is tried again next time
         stage.done(figures, {"figures": [str(p) for p in figures]})
     return figures, failed, False

@@ -52,3 +52,39 @@ def test_save_figure_draws_a_tight_laid_out_figure_once_per_file(tmp_path, monke
     paths = save_figure(fig, pd.DataFrame({"x": [0, 1]}), tmp_path, "f")
     assert [p.name for p in paths] == ["f.png", "f.pdf", "f.csv"]
     assert len(draws) == 2  # the PNG's and the PDF's
+
+
+def test_the_result_figures_drawn_by_workers_come_back_in_order_with_their_failures(monkeypatch):
+    """With an executor whose workers share this machine's files, each result figure is a task
+    of its own, handed out slowest first; the paths come back in the figures' own order, and a
+    figure whose task raised or whose worker died is reported failed, the others drawn. With one
+    worker, or a cluster elsewhere, they are drawn here."""
+    from pathlib import Path
+
+    import pipelines.figures.results as fr
+    from pipelines.runtime.executor import Outcome
+    calls = []
+
+    def draw(study, processed, out, names=fr.STUDY_FIGURES):
+        calls.append(tuple(names))
+        return [Path(f"{n}.png") for n in names], {"emg": "ValueError: no EMG"} if "emg" in names else {}
+
+    class Workers:
+        local_workers = 2
+
+        def run(self, fn, tasks):
+            for key, args in tasks.items():
+                yield (Outcome(key, crashed="the Dask worker running it died") if key == "fig6"
+                       else Outcome(key, value=fn(*args)))
+
+    monkeypatch.setattr(fr, "draw_study_figures", draw)
+    paths, failed = fr.study_figures(None, Path("processed"), Path("out"), executor=Workers())
+    assert calls == [(n,) for n in fr.DRAWING_ORDER if n != "fig6"]
+    assert paths == [Path(f"{n}.png") for n in fr.STUDY_FIGURES if n != "fig6"]
+    assert failed == {"emg": "ValueError: no EMG", "fig6": "the Dask worker running it died"}
+    for elsewhere in (0, 1):
+        calls.clear()
+        Workers.local_workers = elsewhere
+        assert fr.study_figures(None, Path("processed"), Path("out"), executor=Workers())[0] == [
+            Path(f"{n}.png") for n in fr.STUDY_FIGURES]
+        assert calls == [fr.STUDY_FIGURES]

@@ -129,6 +129,13 @@ class DaskExecutor:
         self._cluster = None
         self._client = None
 
+    @property
+    def local_workers(self) -> int:
+        """Workers of the LocalCluster this executor runs (or starts at its first run), which
+        share this machine's files and working directory; 0 on an existing cluster, whose
+        workers may be elsewhere."""
+        return 0 if self.scheduler else (self.workers or os.cpu_count() or 1)
+
     def expect(self, n_tasks: int) -> None:
         """Size a LocalCluster started later for `n_tasks` (e.g. the study's batch, whose first
         run is its one reference simulation)."""

@@ -11,6 +11,7 @@ pipelines.reproduce`).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from pathlib import Path
@@ -23,7 +24,8 @@ from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, 
 from model.muscle_sets import MuscleSetError
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.study.batch import Job, merge_batch_stats, run_batch, study_jobs
-from pipelines.runtime.executor import SchedulerUnreachable, add_scheduler_option, executor_note, make_executor
+from pipelines.runtime.executor import (Executor, SchedulerUnreachable, add_scheduler_option, executor_note,
+                                       make_executor)
 from pipelines.study.model_options import add_model_options, settings_from
 from pipelines.study.one_simulation import reference_trial
 from pipelines.study.statistics import simulations_table
@@ -119,8 +121,8 @@ def batch_jobs(processed: Path, sensitivity: bool, settings: ModelSettings,
 def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None = None,
                     only: list[str] | None = None, sensitivity: bool = True,
                     progress: bool = True, settings: ModelSettings = DEFAULT_SETTINGS,
-                    scheduler: str | None = None,
-                    rule_for_every_set: bool = False) -> tuple[pd.DataFrame, list[dict], dict, dict]:
+                    scheduler: str | None = None, rule_for_every_set: bool = False,
+                    executor: Executor | None = None) -> tuple[pd.DataFrame, list[dict], dict, dict]:
     """The batch with the settings' constants (solved or from the cache), the scaling rule's
     reference simulation of each muscle set beside it, and paper/results/simulations.csv,
     rewritten only when its content changed. The trials beyond the study's design (a real
@@ -130,7 +132,8 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
     does every set, its declared s_meta kept only where the rule gives it (as the robustness sweeps
     run a point). Returns (simulations table,
     result rows, batch stats, the scaling rule as this run found it: the report's entry of the
-    settings' set with "settings" and, per other muscle set, "other_sets")."""
+    settings' set with "settings" and, per other muscle set, "other_sets"). On `executor` if
+    given (left open for the caller's next work), else on make_executor(workers, scheduler)."""
     from model.cost_scaling import settings_for_cost
     candidates = other_muscle_sets(settings)
     wanted = select(batch_jobs(processed, sensitivity, settings, candidates), only)
@@ -139,7 +142,7 @@ def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None
     undeclared = [s for s in sets if rule_for_every_set or s.resolved().cost_constants.s_meta is None]
     # one executor for both parts: a LocalCluster starts once (only if either has work), sized
     # for the whole batch
-    with make_executor(workers, scheduler) as ex:
+    with contextlib.nullcontext(executor) if executor is not None else make_executor(workers, scheduler) as ex:
         if hasattr(ex, "expect"):
             ex.expect(len(wanted) + len(sets))
         first = None
@@ -223,12 +226,13 @@ def statistics_of(sims: pd.DataFrame, out: Path) -> tuple[dict, bool]:
 
 def run_study(processed: Path, out: Path, cache: Path, workers: int | None = None,
               only: list[str] | None = None, sensitivity: bool = True, progress: bool = True,
-              settings: ModelSettings = DEFAULT_SETTINGS, scheduler: str | None = None) -> StudyResult:
-    """The scaling rule, the batch with its constants (`run_simulations`) and its tables
-    (`statistics_of`); the figures: pipelines.figures.results.study_figures."""
+              settings: ModelSettings = DEFAULT_SETTINGS, scheduler: str | None = None,
+              executor: Executor | None = None) -> StudyResult:
+    """The scaling rule, the batch with its constants (`run_simulations`, on `executor` if given)
+    and its tables (`statistics_of`); the figures: pipelines.figures.results.study_figures."""
     t0 = time.perf_counter()
     sims, rows, batch_stats, scaling = run_simulations(processed, out, cache, workers, only, sensitivity,
-                                                       progress, settings, scheduler)
+                                                       progress, settings, scheduler, executor=executor)
     t_batch = time.perf_counter()
     tables, reused = statistics_of(sims, out)
     by_id = {r["sim_id"]: r for r in rows}
