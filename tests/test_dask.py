@@ -138,11 +138,13 @@ def test_dead_workers_and_errors_on_a_local_cluster(tmp_path):
     from dask_tasks import square_or_die
     tasks = {f"t{x}": (x, str(tmp_path)) for x in (1, 13, 2, -1, 3, 7, 4)}
     with DaskExecutor(workers=2) as ex:
+        assert ex.local_workers == 0  # nothing running yet: the figures are drawn in the caller
         out = {}
         for o in ex.run(square_or_die, tasks):
             assert o.key not in out  # one outcome per task
             out[o.key] = o
         assert isinstance(ex.startup_s, float)  # how long it took is the benchmark's business, not a test's
+        assert ex.local_workers == 2   # up, on this machine: the batch's workers can draw the figures
     assert set(out) == set(tasks)
     for x in (1, 2, 3, 4):
         assert out[f"t{x}"].value == x * x and out[f"t{x}"].attempts == 1 and out[f"t{x}"].returned
@@ -161,6 +163,7 @@ def test_an_existing_cluster_retries_a_dead_worker_and_stays_up(cluster, tmp_pat
     tasks = {f"t{x}": (x, str(tmp_path)) for x in (13, 5)}
     with DaskExecutor(scheduler=address) as ex:
         out = {o.key: o for o in ex.run(square_or_die, tasks)}
+        assert ex.local_workers == 0   # its workers may be on other machines: nothing is drawn there
     assert out["t13"].value == 169 and out["t13"].attempts == 2
     assert out["t5"].value == 25
     assert worker.poll() is None  # its nanny restarted the worker; nobody shut the cluster down

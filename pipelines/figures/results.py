@@ -336,9 +336,10 @@ def study_figures(study, processed: Path, out: Path, names: tuple[str, ...] = ST
                   executor=None) -> tuple[list[Path], dict]:
     """Figures 2 and 4-7, the real cyclists' and the EMG comparison's (those of them in `names`) from a study's result
     (pipelines.study.run.StudyResult); returns (paths written, {figure: why it failed}). With an
-    executor whose workers share this machine's files (pipelines.runtime.executor:
-    `local_workers`, more than one), each figure is drawn by one of its workers, the batch's
-    workers once its solves are done, instead of one after another here."""
+    executor that has workers running that share this machine's files (pipelines.runtime.executor:
+    `local_workers`, more than one: the batch's, once its solves are done), each figure is drawn
+    by one of them instead of one after another here; none is started for the figures alone
+    (starting them costs more than drawing here)."""
     names = tuple(n for n in STUDY_FIGURES if n in names)
     if getattr(executor, "local_workers", 0) < 2 or len(names) < 2:
         return draw_study_figures(study, processed, out, names)

@@ -131,10 +131,10 @@ class DaskExecutor:
 
     @property
     def local_workers(self) -> int:
-        """Workers of the LocalCluster this executor runs (or starts at its first run), which
-        share this machine's files and working directory; 0 on an existing cluster, whose
-        workers may be elsewhere."""
-        return 0 if self.scheduler else (self.workers or os.cpu_count() or 1)
+        """Workers of the LocalCluster this executor has running (an earlier run started it),
+        which share this machine's files and working directory; 0 before any run, and on an
+        existing cluster, whose workers may be elsewhere."""
+        return len(self._cluster.workers) if self._cluster is not None else 0
 
     def expect(self, n_tasks: int) -> None:
         """Size a LocalCluster started later for `n_tasks` (e.g. the study's batch, whose first
