@@ -6,7 +6,20 @@ checks it): `runtime` (how work runs), `recordings` (formats, marker sets, the p
 stages that run them: `reproduce`, `simulate`, `robustness`. `refit` holds the tools that refit
 committed coefficients.
 """
+import os
 from pathlib import Path
 
 #: the repository's root (code, reference data, bench)
 REPOSITORY = Path(__file__).resolve().parents[1]
+
+#: one BLAS and OpenMP thread in every process the pipelines run. Their parallel work is processes
+#: (the batch's workers, one per core; the real cyclists beside the virtual lab), and a numerical
+#: library's own pool of a thread per core in each of them (NumPy's OpenBLAS, the OpenBLAS under
+#: CasADi's MUMPS) only contends for the same cores: OpenBLAS's idle threads spin. From scratch on
+#: a 2-core machine, 0.95 times the time and 5 s less CPU than with two threads each, the results
+#: the same to the bit (docs/running.md); nor do they depend on a machine's cores. Set here,
+#: before NumPy or CasADi load a BLAS, so the processes started later (spawned: they inherit the
+#: environment) have it too; a value already set is kept.
+THREADS_PER_PROCESS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+for _name, _value in THREADS_PER_PROCESS.items():
+    os.environ.setdefault(_name, _value)
