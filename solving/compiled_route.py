@@ -14,7 +14,7 @@ reports (model.reporting: the series declared with `report` and every scalar nam
 so a Result is read from the model's own expressions at the solution in microseconds.
 
 CasADi builds the Lagrangian's Hessian by algorithmic differentiation when the solver is
-created, which costs about half a second, and the conversion about a second more; the created
+created, which costs about a second, and the conversion about half a second more; the created
 solver and its report Function are saved to `COMPILED_DIR` under a key, so another process loads
 them in milliseconds. The key (`structure_key`) is one of two:
 - for a model exactly as `model.ocp.build_model` built it with a built-in cost (its snapshot,
@@ -52,9 +52,15 @@ from pyomo.core.expr.numvalue import native_numeric_types
 from solving.provenance import code_digest, file_lock
 from solving.routes import COMPILED_DIR, DEFAULT_IPOPT_OPTIONS
 
-_UNARY = {"exp": ca.exp, "log": ca.log, "sin": ca.sin, "cos": ca.cos, "tan": ca.tan,
-          "tanh": ca.tanh, "sqrt": ca.sqrt, "asin": ca.asin, "acos": ca.acos, "atan": ca.atan,
-          "sinh": ca.sinh, "cosh": ca.cosh, "log10": ca.log10}
+# Nodes are made by SX.unary and SX.binary, the operations that ca.exp, ca.times, ... reach
+# after SWIG's overload resolution over every matrix type: the same nodes (with CasADi's own
+# simplifications) at a tenth of the cost per call, which made most of a conversion's time.
+_UNARY_OPS = {"exp": ca.OP_EXP, "log": ca.OP_LOG, "sin": ca.OP_SIN, "cos": ca.OP_COS,
+              "tan": ca.OP_TAN, "tanh": ca.OP_TANH, "sqrt": ca.OP_SQRT, "asin": ca.OP_ASIN,
+              "acos": ca.OP_ACOS, "atan": ca.OP_ATAN, "sinh": ca.OP_SINH, "cosh": ca.OP_COSH}
+_UNARY = {**{name: (lambda op: lambda a: ca.SX.unary(op, a))(op) for name, op in _UNARY_OPS.items()},
+          "log10": ca.log10}
+_binary = ca.SX.binary
 
 #: Ipopt's messages for its return statuses, as the reference route (cyipopt) reports them, so a
 #: failure of either route reads the same.
@@ -82,7 +88,7 @@ OK_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 def _sum(a):
     total = a[0]
     for b in a[1:]:
-        total = ca.plus(total, b)
+        total = _binary(ca.OP_ADD, total, b)
     return total
 
 
@@ -97,15 +103,15 @@ def _operation(node):
         hi = ca.lt if node.strict[1] else ca.le
         return lambda a: ca.logic_and(lo(a[0], a[1]), hi(a[1], a[2]))
     if isinstance(node, EXPR.DivisionExpression):
-        return lambda a: ca.rdivide(a[0], a[1])
+        return lambda a: _binary(ca.OP_DIV, a[0], a[1])
     if isinstance(node, EXPR.ProductExpression):  # MonomialTermExpression too
-        return lambda a: ca.times(a[0], a[1])
+        return lambda a: _binary(ca.OP_MUL, a[0], a[1])
     if isinstance(node, EXPR.PowExpression):
-        return lambda a: ca.power(a[0], a[1])
+        return lambda a: _binary(ca.OP_POW, a[0], a[1])
     if isinstance(node, EXPR.NegationExpression):
         return lambda a: -a[0]
     if isinstance(node, EXPR.AbsExpression):
-        return lambda a: ca.fabs(a[0])
+        return lambda a: ca.SX.unary(ca.OP_FABS, a[0])
     if isinstance(node, EXPR.UnaryFunctionExpression):
         fn = _UNARY.get(node.getname())
         if fn is not None:
@@ -124,42 +130,55 @@ class _Converter:
         self.position, self.p_index, self.p = position, p_index, p
         self.symbols: dict[int, ca.SX] = {}  # position among all variables -> symbol
         self.memo: dict[int, Any] = {}
-        self.ops: dict[type, Any] = {}
+        self.converters: dict[type, Any] = {}
         self.keep: list = []  # keeps converted nodes alive so their ids stay unique
 
     def __call__(self, node):
-        if type(node) in native_numeric_types:
+        kind = type(node)
+        if kind in native_numeric_types:
             return float(node)
         key = id(node)
         hit = self.memo.get(key)
         if hit is not None:
             return hit
-        out = self._convert(node)
+        convert = self.converters.get(kind)
+        if convert is None:
+            convert = self.converters[kind] = self._converter_for(node)
+        out = convert(node)
         self.memo[key] = out
         self.keep.append(node)
         return out
 
-    def _convert(self, node):
+    def _converter_for(self, node):
+        """How a node of this class is converted: the class decides it, but for the few whose
+        operation depends on the node's own flags or function (_PER_NODE)."""
         if node.is_expression_type():
             if node.is_named_expression_type():
-                return self(node.expr)
-            # an operation depends on the node's class, and for a few on its own flags
-            kind = type(node)
-            op = self.ops.get(kind) if kind not in _PER_NODE else None
-            if op is None:
-                op = _operation(node)
-                if kind not in _PER_NODE:
-                    self.ops[kind] = op
-            return op([self(arg) for arg in node.args])
+                return lambda n: self(n.expr)
+            if type(node) in _PER_NODE:
+                return lambda n: _operation(n)([self(arg) for arg in n.args])
+            op = _operation(node)
+            return lambda n: op([self(arg) for arg in n.args])
         if node.is_variable_type():
-            k = self.position[id(node)]
-            sym = self.symbols.get(k)
-            if sym is None:
-                sym = self.symbols[k] = ca.SX.sym(f"x{k}")
-            return sym
-        if node.is_parameter_type() and id(node) in self.p_index:
-            return self.p[self.p_index[id(node)]]
-        return float(pyo.value(node))  # numeric constants and immutable Params
+            return self._variable
+        if node.is_parameter_type():
+            return self._parameter
+        return self._constant
+
+    def _variable(self, node):
+        k = self.position[id(node)]
+        sym = self.symbols.get(k)
+        if sym is None:
+            sym = self.symbols[k] = ca.SX.sym(f"x{k}")
+        return sym
+
+    def _parameter(self, node):
+        k = self.p_index.get(id(node))
+        return self._constant(node) if k is None else self.p[k]
+
+    @staticmethod
+    def _constant(node):  # numeric constants and immutable Params
+        return float(pyo.value(node))
 
     def used(self) -> list[int]:
         return sorted(self.symbols)

@@ -335,3 +335,28 @@ def test_no_edit_of_a_built_model_reuses_a_solver_made_for_another_problem(proce
     change(m3)
     again_cp = compile_model(m3, cache_dir=cache)
     assert again_cp.key == cp.key and again_cp.loaded_from_disk
+
+
+def test_every_operation_converts_to_the_value_pyomo_gives():
+    """Each Pyomo operation the compiled route knows, converted node by node, evaluates to
+    Pyomo's own value of the expression (a wrong CasADi operation for any would not)."""
+    import casadi as ca
+    import pyomo.environ as pyo
+    from solving.compiled_route import _Converter
+    m = pyo.ConcreteModel()
+    m.x = pyo.Var(initialize=0.3)
+    m.y = pyo.Var(initialize=1.7)
+    m.p = pyo.Param(initialize=2.5, mutable=True)
+    m.c = pyo.Param(initialize=0.25)  # immutable: a constant
+    x, y, p = m.x, m.y, m.p
+    cases = [x + y + p + 1.0, x * y, p * x, x / y, 3.0 / y, x ** y, y ** 2, x ** p, -x, abs(-x), x - y,
+             pyo.exp(x), pyo.log(y), pyo.log10(y), pyo.sin(x), pyo.cos(x), pyo.tan(x), pyo.tanh(x),
+             pyo.sqrt(y), pyo.asin(x), pyo.acos(x), pyo.atan(y), pyo.sinh(x), pyo.cosh(x), m.c * x,
+             pyo.Expr_if(IF=x <= y, THEN=x, ELSE=y), pyo.Expr_if(IF=x >= y, THEN=x, ELSE=y),
+             pyo.Expr_if(IF=pyo.inequality(0.0, x, y), THEN=p, ELSE=-p), 2.0 * pyo.exp(x * y) / (1.0 + y)]
+    p_sym = ca.SX.sym("p", 1)
+    conv = _Converter({id(x): 0, id(y): 1}, {id(p): 0}, p_sym)
+    converted = [conv(e) for e in cases]
+    symbols = ca.vertcat(*(conv.symbols[k] for k in conv.used()))
+    values = ca.Function("f", [symbols, p_sym], [ca.vertcat(*converted)])([x.value, y.value], [p.value])
+    np.testing.assert_allclose(np.asarray(values).ravel(), [pyo.value(e) for e in cases], rtol=1e-14)
