@@ -258,3 +258,16 @@ def test_recordings_of_another_lab_version_or_seed_are_stale(tmp_path, monkeypat
     assert "seed 0" in lab_main.stale_lab_recordings(raw, 1)
     monkeypatch.setattr(lab_main, "lab_version", lambda *a: "changed")
     assert "another version" in lab_main.stale_lab_recordings(raw, 0)
+
+
+def test_the_truth_is_written_as_pandas_writes_it(tmp_path):
+    """The lab's truth CSVs, formatted a row at a time, are the bytes of pandas' to_csv with the
+    same format (zeros, signs, tiny and huge values), and a NaN is still an empty field."""
+    from pipelines.virtual_lab.session import TRUTH_FLOAT, _write_truth_csv
+    rng = np.random.default_rng(3)
+    df = pd.DataFrame({"time_s": np.arange(50) / 200.0, "a_rad": rng.normal(size=50) * 10.0 ** rng.integers(-12, 12, 50),
+                       "b_N": np.r_[0.0, -0.0, 1e300, -1e-300, rng.normal(size=46)]})
+    for frame in (df, df.assign(b_N=np.r_[np.nan, df.b_N[1:]])):
+        _write_truth_csv(frame, tmp_path / "t.csv")
+        assert (tmp_path / "t.csv").read_text() == frame.to_csv(index=False, float_format=TRUTH_FLOAT)
+    assert (tmp_path / "t.csv").read_text().splitlines()[1].split(",")[-1] == ""

@@ -173,7 +173,14 @@ def record_pedalling(trial: PedallingTrial, marker_set: MarkerSet, local: dict,
 
 
 def _write_truth_csv(df: pd.DataFrame, path: Path) -> None:
-    write_atomic(path, lambda p: df.to_csv(p, index=False, float_format=TRUTH_FLOAT))
+    """The truth as CSV, TRUTH_FLOAT per value: the bytes pandas' to_csv writes, formatted a
+    row at a time (pandas formats value by value, a tenth of the lab's time)."""
+    values = df.to_numpy(dtype=float)
+    if np.isnan(values).any():  # pandas writes a NaN as an empty field
+        write_atomic(path, lambda p: df.to_csv(p, index=False, float_format=TRUTH_FLOAT))
+        return
+    row = ",".join([TRUTH_FLOAT] * values.shape[1])
+    write_text_atomic(path, "\n".join([",".join(df.columns), *(row % tuple(r) for r in values.tolist()), ""]))
 
 
 def record_session(index: int, c: Cyclist, marker_set: MarkerSet, kautz: dict, seed: int,
