@@ -236,9 +236,9 @@ def structure_of(job: Job) -> tuple:
 def order_by_structure(jobs: list[Job]) -> list[Job]:
     """The jobs in the order the workers take them: the first job of each model structure, the
     structures with the most muscle units first, then the rest structure by structure, those
-    with the fewest units first. A structure's compiled solver costs seconds to make (about 6 s
-    for the triceps surae's 7 units, 4 s for the study's 3) and under one to load once another
-    process saved it (solving.compiled_route), and each worker keeps one built model per
+    with the fewest units first. A structure's compiled solver costs seconds to make (about 4 s
+    for the triceps surae's 7 units, 2 s for the study's 3, saving included) and about one to
+    load once another process saved it (solving.compiled_route), and each worker keeps one built model per
     structure (pipelines.study.one_simulation.model_for): so the workers compile different
     structures at the start, the slowest at once, no compile lands at the batch's tail, and a
     worker meets a structure it did not compile when its solver is long saved, not while
