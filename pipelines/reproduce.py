@@ -26,6 +26,7 @@ from model.defaults import ModelSettings
 from model.muscle_sets import MuscleSetError
 from pipelines import REPOSITORY
 from pipelines.runtime.executor import add_scheduler_option, executor_note, make_executor
+from pipelines.runtime.own_process import OwnProcess, call
 from pipelines.runtime.stage_cache import Stage, stamp_path
 from pipelines.study.model_options import add_model_options, settings_from
 from pipelines.study.run import StudyResult
@@ -62,6 +63,10 @@ class RunLog:
     figures: list[Path] = field(default_factory=list)
     failed_figures: dict[str, str] = field(default_factory=dict)
     real_cyclists: "RealCyclists | None" = None  # started before the stages (main)
+    #: the real cyclists' process, kept open for figures drawn beside this one (`_draw`)
+    beside: OwnProcess | None = None
+    #: figures drawn beside, not yet stamped: (stage, its Future); `_finish_drawn` stamps them
+    drawing: list[tuple[Stage, Future]] = field(default_factory=list)
 
 
 StageFn = tuple[str, Callable[[Options, RunLog], None]]
@@ -108,13 +113,51 @@ def _virtual_lab(args: Options, log: RunLog) -> None:
         print(f"  {args.raw} already holds recordings: not recording new ones")
     else:
         record_cohort(args.raw, args.truth, seed=args.seed)
-    paths = []
     if any(args.truth.glob("*/*_truth.json")):
-        from pipelines.figures.virtual_lab import lab_vs_real_figure, virtual_lab_figure
-        figures = args.out / "figures"
-        paths = virtual_lab_figure(args.raw, args.truth, figures) + lab_vs_real_figure(args.truth, figures)
-        for path in paths:
-            print(f"  wrote {path}")
+        _draw(log, stage, "pipelines.figures.virtual_lab:lab_figures", args.raw, args.truth, args.out / "figures")
+    else:
+        stage.done([])
+
+
+def _draw(log: RunLog, stage: Stage, draw: str, *args) -> None:
+    """A stage's figures, by the function `draw` names ("module:function", returning their
+    paths) called with args: in the real cyclists' process while it is open (the figures need
+    neither OpenSim nor CasADi, and that core would otherwise be idle while this process goes
+    on), stamped by `_finish_drawn` after the batch; else here, now."""
+    if log.beside is not None and log.beside.open:
+        try:
+            log.drawing.append((stage, log.beside.submit(call, draw, *args)))
+            print(f"  {stage.name}: drawn beside this process")
+            return
+        except Exception:  # noqa: BLE001 - that process is gone (e.g. OpenSim ended it): here
+            log.beside.close()
+    done: Future = Future()
+    try:
+        done.set_result(call(draw, *args))
+    except Exception as exc:  # noqa: BLE001 - reported by _finish_figures, the rest go on
+        done.set_exception(exc)
+    _finish_figures(log, stage, done)
+
+
+def _finish_drawn(log: RunLog) -> None:
+    """Wait for the figures drawn beside (`_draw`), report and stamp them; then let the process
+    that drew them end."""
+    drawing, log.drawing = log.drawing, []
+    for stage, future in drawing:
+        _finish_figures(log, stage, future)
+    if log.beside is not None:
+        log.beside.close()
+
+
+def _finish_figures(log: RunLog, stage: Stage, drawn: Future) -> None:
+    try:
+        paths = drawn.result()
+    except Exception as exc:  # noqa: BLE001 - a figure that fails is reported, the rest go on
+        log.problems.append(f"figure {stage.name}: {type(exc).__name__}: {exc}")
+        print(f"  figure {stage.name} failed: {type(exc).__name__}: {exc}")
+        return
+    for path in paths:
+        print(f"  wrote {path}")
     stage.done(paths)
 
 
@@ -196,6 +239,7 @@ class RealCyclists:
     outputs: list[Path]               # their folders in --processed
     record: dict | None = None        # the last run's record, when its stamp matched
     job: Future | None = None         # the Report of this run's, when it did not
+    process: OwnProcess | None = None  # the process running it (kept open: `_draw`)
 
 
 def _real_cyclists_stage(args: Options, folders: list[tuple[str, Path]]) -> Stage:
@@ -230,10 +274,10 @@ def _start_real_cyclists(args: Options) -> RealCyclists:
     if record is not None or not folders:
         return RealCyclists(stage, folders, outputs, record or {})
     from pipelines.processing.process import Options, process_cyclist_folders  # SciPy's import: only to run
-    from pipelines.runtime.own_process import start_in_own_process
     stage.begin()
     options = Options(allow=frozenset(args.allow), rotate_lab=args.rotate_lab)
-    return RealCyclists(stage, folders, outputs, job=start_in_own_process(
+    process = OwnProcess()
+    return RealCyclists(stage, folders, outputs, process=process, job=process.submit(
         process_cyclist_folders, [f for _, f in folders], args.processed, options))
 
 
@@ -279,7 +323,8 @@ def _figure_stage(args: Options, name: str) -> Stage:
 
 def _figures(args: Options, log: RunLog) -> None:
     """Figure 1 (the model's curves) and Figure 3 (the processed trials), each reused when its
-    stamp matches. The rest come from the batch."""
+    stamp matches, else drawn (`_draw`: beside this process while the real cyclists' is open).
+    The rest come from the batch."""
     fresh = 0
     for name in ("fig1", "fig3"):
         stage = _figure_stage(args, name)
@@ -288,16 +333,7 @@ def _figures(args: Options, log: RunLog) -> None:
             fresh += 1
             continue
         stage.begin()
-        try:
-            from pipelines.figures.paper import FIGURES  # matplotlib: only when drawing
-            paths = FIGURES[name](args.out / "figures", args.processed)
-        except Exception as exc:  # noqa: BLE001 - a figure that fails is reported, the rest go on
-            log.problems.append(f"figure {name}: {type(exc).__name__}: {exc}")
-            print(f"  figure {name} failed: {type(exc).__name__}: {exc}")
-            continue
-        for path in paths:
-            print(f"  wrote {path}")
-        stage.done(paths)
+        _draw(log, stage, f"pipelines.figures.paper:{name}", args.out / "figures", args.processed)
     if fresh == 2:
         log.reused.add("figures")
 
@@ -445,6 +481,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     timings: list[tuple[str, float]] = []
     try:  # they read nothing the virtual lab writes: they run beside it
         log.real_cyclists = _start_real_cyclists(args)
+        log.beside = log.real_cyclists.process
     except Exception:  # noqa: BLE001 - tried again, and reported, by the processing stage
         pass
     try:
@@ -459,6 +496,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 log.problems.append(f"stage {name}: {type(exc).__name__}: {exc}")
                 print(f"  stage {name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             timings.append((name, time.perf_counter() - t0))
+        _finish_drawn(log)
         if log.study is not None:
             from pipelines.report.write import write_report
             try:
@@ -468,6 +506,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             except Exception as exc:  # noqa: BLE001
                 log.problems.append(f"report: {type(exc).__name__}: {exc}")
     except KeyboardInterrupt:
+        if log.beside is not None:
+            log.beside.close(cancel=True)
         print("\ninterrupted: stopped the batch; finished simulations stay cached, nothing of "
               "the interrupted ones was kept", file=sys.stderr)
         return 130

@@ -42,6 +42,12 @@ def recorded_crank_quantities(path: Path, marker_set: MarkerSet, crank_length: f
                    "right_crank_torque_Nm": crank_length * fn}
 
 
+def lab_figures(raw: Path, truth: Path, out_dir: Path) -> list[Path]:
+    """The virtual lab's two figures: one cyclist's recordings against its truth
+    (`virtual_lab_figure`) and the lab against the real recordings (`lab_vs_real_figure`)."""
+    return virtual_lab_figure(raw, truth, out_dir) + lab_vs_real_figure(truth, out_dir)
+
+
 def virtual_lab_figure(raw: Path, truth: Path, out_dir: Path, cyclist: str = "C01") -> list[Path]:
     subject = read_subject(raw / cyclist / f"{cyclist}_subject.json")
     marker_set = load_marker_set()

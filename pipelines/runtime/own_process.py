@@ -12,6 +12,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 from concurrent.futures import Future, ProcessPoolExecutor
+from importlib import import_module
 from typing import Any, Callable
 
 #: set in a process this module started
@@ -20,6 +21,34 @@ _INSIDE = "PIPELINES_OWN_PROCESS"
 
 def _mark() -> None:
     os.environ[_INSIDE] = "1"
+
+
+def call(target: str, *args: Any) -> Any:
+    """`target` ("package.module:function") called with args, imported where it runs: a process
+    that hands work to another by name need not import what the work needs (matplotlib, ...)."""
+    module, name = target.split(":")
+    return getattr(import_module(module), name)(*args)
+
+
+class OwnProcess:
+    """A fresh interpreter (multiprocessing's spawn, this process's environment) that runs the
+    calls given to it one after another: `submit(fn, *args)` -> its Future. A run keeps one open
+    for the work that may go beside it (the real cyclists, then figures that need neither
+    OpenSim nor CasADi), so that work costs no second process; `close()` lets it end once its
+    calls have."""
+
+    def __init__(self):
+        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"), initializer=_mark)
+        self.open = True
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
+        return self._pool.submit(fn, *args)
+
+    def close(self, cancel: bool = False) -> None:
+        """No more calls; the process ends once those given have (`cancel`: those not started
+        are dropped, e.g. after Ctrl-C)."""
+        self.open = False
+        self._pool.shutdown(wait=False, cancel_futures=cancel)
 
 
 def start_in_own_process(fn: Callable[..., Any], *args: Any) -> Future:
@@ -32,9 +61,9 @@ def start_in_own_process(fn: Callable[..., Any], *args: Any) -> Future:
         except Exception as exc:  # noqa: BLE001 - handed back as the Future's, like the pool's
             done.set_exception(exc)
         return done
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"), initializer=_mark)
-    future = pool.submit(fn, *args)
-    pool.shutdown(wait=False)  # the process ends once its one task has
+    process = OwnProcess()
+    future = process.submit(fn, *args)
+    process.close()  # the process ends once its one task has
     return future
 
 
