@@ -256,3 +256,31 @@ def test_reproduce_trusts_the_stamp_without_a_child_process(setup_stamp, monkeyp
         raise AssertionError("the setup check started a process although nothing changed")
     monkeypatch.setattr(subprocess, "run", no_child)
     assert reproduce._check_setup() == 0
+
+
+def test_figures_drawn_beside_are_stamped_once_whole_and_a_failure_is_reported(tmp_path, monkeypatch):
+    """Figures drawn in the process kept open beside this one (the real cyclists') are stamped
+    when `_finish_drawn` has them, not before; one that raises is reported and left unstamped;
+    once that process is closed, a stage's figures are drawn here and stamped at once."""
+    import os
+    from pipelines.reproduce import _draw, _finish_drawn
+    from pipelines.runtime.own_process import OwnProcess
+    (tmp_path / "beside_figures.py").write_text(
+        "import os\nfrom pathlib import Path\n\n"
+        "def draw(out, name):\n    p = Path(out) / f'{name}-{os.getpid()}.png'\n    p.write_text(name)\n    return [p]\n\n"
+        "def fail(out, name):\n    raise ValueError('no data to draw')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))  # the spawned process starts with this sys.path
+    stage = {n: Stage(n, tmp_path / f".stamp-{n}.json", inputs=[], code=[], options={}) for n in "abc"}
+    log = RunLog(beside=OwnProcess())
+    _draw(log, stage["a"], "beside_figures:draw", tmp_path, "a")
+    _draw(log, stage["b"], "beside_figures:fail", tmp_path, "b")
+    assert stage["a"].up_to_date() is None and len(log.drawing) == 2
+    _finish_drawn(log)
+    assert stage["a"].up_to_date() is not None
+    [drawn] = tmp_path.glob("a-*.png")
+    assert drawn.name != f"a-{os.getpid()}.png"  # in the other process
+    assert stage["b"].up_to_date() is None
+    assert log.problems == ["figure b: ValueError: no data to draw"]
+    assert not log.beside.open and not log.drawing
+    _draw(log, stage["c"], "beside_figures:draw", tmp_path, "c")
+    assert (tmp_path / f"c-{os.getpid()}.png").is_file() and stage["c"].up_to_date() is not None
