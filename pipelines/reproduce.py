@@ -20,14 +20,15 @@ import time
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from model.defaults import ModelSettings
 from model.muscle_sets import MuscleSetError
 from pipelines import REPOSITORY
 from pipelines.runtime.executor import add_scheduler_option, executor_note, make_executor
-from pipelines.runtime.own_process import OwnProcess, call
 from pipelines.runtime.stage_cache import Stage, stamp_path
+if TYPE_CHECKING:
+    from pipelines.runtime.own_process import OwnProcess
 from pipelines.study.model_options import add_model_options, settings_from
 from pipelines.study.run import StudyResult
 
@@ -64,7 +65,7 @@ class RunLog:
     failed_figures: dict[str, str] = field(default_factory=dict)
     real_cyclists: "RealCyclists | None" = None  # started before the stages (main)
     #: the real cyclists' process, kept open for figures drawn beside this one (`_draw`)
-    beside: OwnProcess | None = None
+    beside: "OwnProcess | None" = None
     #: figures drawn beside, not yet stamped: (stage, its Future); `_finish_drawn` stamps them
     drawing: list[tuple[Stage, Future]] = field(default_factory=list)
 
@@ -124,6 +125,7 @@ def _draw(log: RunLog, stage: Stage, draw: str, *args) -> None:
     paths) called with args: in the real cyclists' process while it is open (the figures need
     neither OpenSim nor CasADi, and that core would otherwise be idle while this process goes
     on), stamped by `_finish_drawn` after the batch; else here, now."""
+    from pipelines.runtime.own_process import call
     if log.beside is not None and log.beside.open:
         try:
             log.drawing.append((stage, log.beside.submit(call, draw, *args)))
@@ -239,7 +241,7 @@ class RealCyclists:
     outputs: list[Path]               # their folders in --processed
     record: dict | None = None        # the last run's record, when its stamp matched
     job: Future | None = None         # the Report of this run's, when it did not
-    process: OwnProcess | None = None  # the process running it (kept open: `_draw`)
+    process: "OwnProcess | None" = None  # the process running it (kept open: `_draw`)
 
 
 def _real_cyclists_stage(args: Options, folders: list[tuple[str, Path]]) -> Stage:
@@ -274,6 +276,7 @@ def _start_real_cyclists(args: Options) -> RealCyclists:
     if record is not None or not folders:
         return RealCyclists(stage, folders, outputs, record or {})
     from pipelines.processing.process import Options, process_cyclist_folders  # SciPy's import: only to run
+    from pipelines.runtime.own_process import OwnProcess
     stage.begin()
     options = Options(allow=frozenset(args.allow), rotate_lab=args.rotate_lab)
     process = OwnProcess()
