@@ -294,11 +294,14 @@ def _finish_real_cyclists(log: RunLog, started: RealCyclists) -> bool:
             print(line)
         log.problems += started.record.get("problems", [])
         return True
+    from concurrent.futures.process import BrokenProcessPool
     folders = started.folders
+    crashed = False
     try:
         report = started.job.result()
         processed, failed = list(report.processed), dict(report.failed)
     except Exception as exc:  # noqa: BLE001 - as process_subject reports a cyclist's unexpected fault
+        crashed = isinstance(exc, BrokenProcessPool)  # their process died: nothing of theirs to keep
         processed = []
         failed = {f"{sid} (all trials)": f"{folder}: unexpected {type(exc).__name__}: {exc}" for sid, folder in folders}
         for name, why in failed.items():
@@ -314,7 +317,8 @@ def _finish_real_cyclists(log: RunLog, started: RealCyclists) -> bool:
         if bad:
             problems.append(f"the real cyclist {sid}: {len(bad)} trials failed (listed above)")
     log.problems += problems
-    started.stage.done(started.outputs, {"problems": problems, "lines": lines})
+    if not crashed:  # a dead process is not what their files gave: the next run tries again
+        started.stage.done(started.outputs, {"problems": problems, "lines": lines})
     return False
 
 

@@ -284,3 +284,23 @@ def test_figures_drawn_beside_are_stamped_once_whole_and_a_failure_is_reported(t
     assert not log.beside.open and not log.drawing
     _draw(log, stage["c"], "beside_figures:draw", tmp_path, "c")
     assert (tmp_path / f"c-{os.getpid()}.png").is_file() and stage["c"].up_to_date() is not None
+
+
+def test_real_cyclists_whose_process_died_are_reported_and_not_stamped(tmp_path, capsys):
+    """The real cyclists' process killed (BrokenProcessPool): they are reported as failed, but
+    their stage is not stamped, so the next run processes them again instead of repeating it."""
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+    from pipelines.reproduce import RealCyclists, _finish_real_cyclists, _real_cyclists_stage
+    args = _args(tmp_path, tmp_path / "raw")
+    folders = [("R01", tmp_path / "r01")]
+    stage = _real_cyclists_stage(args, folders)
+    died, failed = Future(), Future()
+    died.set_exception(BrokenProcessPool("A process in the process pool was terminated abruptly"))
+    failed.set_exception(ValueError("a fault in their processing"))
+    log = RunLog()
+    assert _finish_real_cyclists(log, RealCyclists(stage, folders, [], job=died)) is False
+    assert log.problems == ["the real cyclist R01: 1 trials failed (listed above)"]
+    assert "BrokenProcessPool" in capsys.readouterr().err and stage.up_to_date() is None
+    _finish_real_cyclists(RunLog(), RealCyclists(stage, folders, [], job=failed))
+    assert stage.up_to_date() is not None  # a fault of theirs is what they give: reported again on reuse
