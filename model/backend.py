@@ -8,18 +8,25 @@ float for scalar input or an array for array input.
 """
 from __future__ import annotations
 
+import sys
 from typing import Any, Callable
 
 import numpy as np
-import pyomo.environ as pyo
-from pyomo.core.expr.numvalue import NumericValue
 
 Number = Any  # float | np.ndarray | Pyomo expression: the curves accept all three
 
 
 def is_symbolic(*args: Any) -> bool:
-    """True when any argument is a Pyomo component or expression."""
-    return any(isinstance(a, NumericValue) for a in args)
+    """True when any argument is a Pyomo component or expression. Pyomo is not imported here:
+    no Pyomo object exists before Pyomo is, so a process that only evaluates the curves on
+    numbers (the lab, processing, the figures, a rerun) does not pay for its import."""
+    numvalue = sys.modules.get("pyomo.core.expr.numvalue")
+    return numvalue is not None and any(isinstance(a, numvalue.NumericValue) for a in args)
+
+
+def _pyo():
+    import pyomo.environ
+    return pyomo.environ
 
 
 def _num(x: Any) -> Any:
@@ -32,27 +39,27 @@ def _out(y: np.ndarray) -> Any:
 
 
 def exp(x: Number) -> Number:
-    return pyo.exp(x) if is_symbolic(x) else _out(np.exp(_num(x)))
+    return _pyo().exp(x) if is_symbolic(x) else _out(np.exp(_num(x)))
 
 
 def log(x: Number) -> Number:
-    return pyo.log(x) if is_symbolic(x) else _out(np.log(_num(x)))
+    return _pyo().log(x) if is_symbolic(x) else _out(np.log(_num(x)))
 
 
 def sqrt(x: Number) -> Number:
-    return pyo.sqrt(x) if is_symbolic(x) else _out(np.sqrt(_num(x)))
+    return _pyo().sqrt(x) if is_symbolic(x) else _out(np.sqrt(_num(x)))
 
 
 def sin(x: Number) -> Number:
-    return pyo.sin(x) if is_symbolic(x) else _out(np.sin(_num(x)))
+    return _pyo().sin(x) if is_symbolic(x) else _out(np.sin(_num(x)))
 
 
 def cos(x: Number) -> Number:
-    return pyo.cos(x) if is_symbolic(x) else _out(np.cos(_num(x)))
+    return _pyo().cos(x) if is_symbolic(x) else _out(np.cos(_num(x)))
 
 
 def tanh(x: Number) -> Number:
-    return pyo.tanh(x) if is_symbolic(x) else _out(np.tanh(_num(x)))
+    return _pyo().tanh(x) if is_symbolic(x) else _out(np.tanh(_num(x)))
 
 
 def split_at_zero(x: Number, nonneg: Callable[[Number], Number],
@@ -64,6 +71,6 @@ def split_at_zero(x: Number, nonneg: Callable[[Number], Number],
     outside its domain (Hill's hyperbola at v = -k) never raises a warning.
     """
     if is_symbolic(x):
-        return pyo.Expr_if(IF=x >= 0, THEN=nonneg(x), ELSE=neg(x))
+        return _pyo().Expr_if(IF=x >= 0, THEN=nonneg(x), ELSE=neg(x))
     x = _num(x)
     return _out(np.where(x >= 0, nonneg(np.maximum(x, 0.0)), neg(np.minimum(x, 0.0))))

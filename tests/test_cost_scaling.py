@@ -72,7 +72,7 @@ def test_two_settings_give_two_model_structures():
 
 def test_a_simulation_with_the_derived_constants_has_equal_scaled_terms_at_the_reference(virtual_lab):
     from pipelines.study.one_simulation import simulate
-    from pipelines.study.one_simulation import reference_trial
+    from pipelines.study.batch import reference_trial
     processed = virtual_lab[0] / "processed"
     trial, _ = reference_trial(processed)
     assert trial == "C01_60rpm_13Nm"

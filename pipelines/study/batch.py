@@ -23,8 +23,8 @@ from pathlib import Path
 from typing import Iterable
 
 
-from model.defaults import (DEFAULT_SETTINGS, FAST, FIBRE_COMBINATIONS, MIXED, SLOW, STUDY_MUSCLES,
-                            TENDON_STRAIN_AT_F0, ModelSettings)
+from model.defaults import (DEFAULT_SETTINGS, FAST, FIBRE_COMBINATIONS, MIXED, REFERENCE_SIMULATION, SLOW,
+                            STUDY_MUSCLES, TENDON_STRAIN_AT_F0, ModelSettings)
 from model.fibres import FibreType
 from solving.provenance import code_digest, file_lock, sha256_file
 from pipelines.runtime.atomic import write_text_atomic
@@ -94,6 +94,27 @@ def beyond_the_study(meta: dict) -> bool:
     """A pedalling trial outside the study's design (a real cyclist's recording): simulated with
     every named muscle set beside the batch's own (pipelines.study.run.run_simulations)."""
     return meta["task"] == "pedalling" and not meta.get("study_condition", False)
+
+
+def reference_trial(processed: Path) -> tuple[str, str]:
+    """The trial of the scaling rule's reference simulation (model.defaults.REFERENCE_SIMULATION)
+    and why it is that one: C01's 60rpm_13Nm when present, otherwise the first slow-fast pedalling
+    trial at the lowest cadence (then lowest torque, then name). Raises if there is no pedalling
+    trial at all."""
+    cyclist, condition, _ = REFERENCE_SIMULATION
+    wanted = f"{cyclist}_{condition}"
+    if (processed / cyclist / f"{wanted}.csv").is_file():
+        return wanted, f"{wanted}, the project's reference simulation (model.defaults.REFERENCE_SIMULATION)"
+    found = []
+    for csv, meta in trial_metas(processed):
+        if meta.get("task") == "pedalling":
+            found.append((float(meta.get("cadence_rpm", 0.0)), float(meta.get("torque_nm", 0.0)), csv.stem))
+    if not found:
+        raise ValueError(f"{processed}: no processed pedalling trial, so the scaling rule has no "
+                         "reference simulation; process at least one pedalling trial")
+    cadence, _, trial = min(found)
+    return trial, (f"{trial} ({wanted} is not among the processed trials: the first pedalling trial at "
+                   f"the lowest cadence, {cadence:g} rpm)")
 
 
 def study_jobs(processed: Path, sensitivity: bool = True, seed: int = 0,

@@ -12,13 +12,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from model.defaults import DEFAULT_SETTINGS, REFERENCE_SIMULATION, ModelSettings
+from model.defaults import DEFAULT_SETTINGS, ModelSettings
 from model.ocp import build_model, set_fibres, set_trial
 from solving.solution import Result, solve
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from model.defaults import STUDY_MUSCLES
 from model.muscle_sets import MuscleSet
-from pipelines.processing.processed import ProcessedTrial, load_trial, trial_metas
+from pipelines.processing.processed import ProcessedTrial, load_trial
 from pipelines.processing.calibration import SubjectModel
 
 #: Built models of this process, one per structure (number of fibre types, the cost (the two
@@ -62,27 +62,6 @@ def load_inputs(processed: Path, trial: str):
     tr = load_trial(folder / f"{trial}.csv")
     model = SubjectModel.from_json((folder / tr.meta["model_file"]).read_text())
     return tr, model
-
-
-def reference_trial(processed: Path) -> tuple[str, str]:
-    """The trial of the scaling rule's reference simulation (model.defaults.REFERENCE_SIMULATION)
-    and why it is that one: C01's 60rpm_13Nm when present, otherwise the first slow-fast pedalling
-    trial at the lowest cadence (then lowest torque, then name). Raises if there is no pedalling
-    trial at all."""
-    cyclist, condition, _ = REFERENCE_SIMULATION
-    wanted = f"{cyclist}_{condition}"
-    if (processed / cyclist / f"{wanted}.csv").is_file():
-        return wanted, f"{wanted}, the project's reference simulation (model.defaults.REFERENCE_SIMULATION)"
-    found = []
-    for csv, meta in trial_metas(processed):
-        if meta.get("task") == "pedalling":
-            found.append((float(meta.get("cadence_rpm", 0.0)), float(meta.get("torque_nm", 0.0)), csv.stem))
-    if not found:
-        raise ValueError(f"{processed}: no processed pedalling trial, so the scaling rule has no "
-                         "reference simulation; process at least one pedalling trial")
-    cadence, _, trial = min(found)
-    return trial, (f"{trial} ({wanted} is not among the processed trials: the first pedalling trial at "
-                   f"the lowest cadence, {cadence:g} rpm)")
 
 
 def ankle_support_for(trial: ProcessedTrial, fibres: str | tuple,

@@ -45,7 +45,7 @@ from pipelines.study.batch import Job, run_batch, study_jobs
 from pipelines.study.findings import recruitment_order
 from pipelines.study.statistics import slow_fast_ratio
 from pipelines.study.run import reference_job, rule_from_row
-from pipelines.study.one_simulation import reference_trial
+from pipelines.study.batch import reference_trial
 from pipelines.processing.processed import trial_meta
 
 #: w_meta values (w_act = 1 - w_meta): from equal weights (0.5) up to 0.99, dense near 1,

@@ -23,11 +23,10 @@ from dataclasses import dataclass, field, replace
 from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, ModelSettings
 from model.muscle_sets import MuscleSetError
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
-from pipelines.study.batch import Job, merge_batch_stats, run_batch, study_jobs
+from pipelines.study.batch import Job, merge_batch_stats, reference_trial, run_batch, study_jobs
 from pipelines.runtime.executor import (Executor, SchedulerUnreachable, add_scheduler_option, executor_note,
                                        make_executor)
 from pipelines.study.model_options import add_model_options, settings_from
-from pipelines.study.one_simulation import reference_trial
 from pipelines.study.statistics import simulations_table
 
 
