@@ -12,6 +12,9 @@ def test_fig1_writes_png_pdf_and_tidy_csv(tmp_path):
     assert png.startswith(b"\x89PNG") and len(png) > 50_000
     assert pdf.startswith(b"%PDF")
     assert not list(tmp_path.glob(".*.tmp*"))  # no temporary file left behind
+    assert b"/CreationDate" not in pdf  # the same bytes every run, as below
+    assert main(["fig1", "--out", str(tmp_path / "again")]) == 0
+    assert [(tmp_path / "again" / f"fig1.{x}").read_bytes() for x in ("png", "pdf")] == [png, pdf]
     d = pd.read_csv(tmp_path / "fig1.csv")
     assert list(d.columns) == ["fibre_type", "v_over_V0", "force_over_F0",
                                "power_over_F0_l0_per_s", "metabolic_rate_over_F0_l0_per_s",

@@ -58,7 +58,8 @@ def save_figure(fig: plt.Figure, data: pd.DataFrame, out_dir: Path, stem: str) -
     png = {"compress_level": PNG_COMPRESS_LEVEL}
     paths = [
         write_atomic(out_dir / f"{stem}.png", lambda p: fig.savefig(p, format="png", dpi=200, pil_kwargs=png)),
-        write_atomic(out_dir / f"{stem}.pdf", lambda p: fig.savefig(p, format="pdf")),
+        # no creation date: the same figure gives the same bytes on every run, as the PNG does
+        write_atomic(out_dir / f"{stem}.pdf", lambda p: fig.savefig(p, format="pdf", metadata={"CreationDate": None})),
         write_atomic(out_dir / f"{stem}.csv", lambda p: data.to_csv(p, index=False)),
     ]
     plt.close(fig)
