@@ -27,10 +27,11 @@ from model.muscle_sets import MuscleSetError
 from pipelines import REPOSITORY
 from pipelines.runtime.executor import add_scheduler_option, executor_note, make_executor
 from pipelines.runtime.stage_cache import Stage, stamp_path
-if TYPE_CHECKING:
-    from pipelines.runtime.own_process import OwnProcess
 from pipelines.study.model_options import add_model_options, settings_from
 from pipelines.study.run import StudyResult
+
+if TYPE_CHECKING:  # imported where a process is started: a rerun starts none
+    from pipelines.runtime.own_process import OwnProcess
 
 
 @dataclass(frozen=True)
@@ -152,6 +153,7 @@ def _finish_drawn(log: RunLog) -> None:
 
 
 def _finish_figures(log: RunLog, stage: Stage, drawn: Future) -> None:
+    """Say what a figure stage wrote and stamp it, or report why it failed (left unstamped)."""
     try:
         paths = drawn.result()
     except Exception as exc:  # noqa: BLE001 - a figure that fails is reported, the rest go on
