@@ -82,3 +82,28 @@ def test_setup_check_passes_here():
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert "solver chain OK" in proc.stdout
+
+
+def test_the_machine_description_names_the_ipopt_that_solves_each_route(tmp_path, monkeypatch, capfd):
+    # CasADi bundles an Ipopt of its own: the description must name the one whose banner the
+    # compiled route prints, not only cyipopt's
+    import re
+
+    import casadi as ca
+    import cyipopt
+
+    from pipelines.runtime import machine
+    x = ca.SX.sym("x")
+    ca.nlpsol("s", "ipopt", {"x": x, "f": (x - 1) ** 2}, {"ipopt.print_level": 5, "print_time": False})(x0=0)
+    banner = re.search(r"This is Ipopt version (\d+\.\d+\.\d+)", capfd.readouterr().out)
+    assert banner, "CasADi's Ipopt printed no banner"
+    assert machine.casadi_ipopt_version() == banner.group(1)
+    monkeypatch.setattr(machine, "MACHINE_STAMP", tmp_path / "machine.json")
+    machine.machine_description.cache_clear()
+    try:
+        described = machine.machine_description()
+    finally:
+        machine.machine_description.cache_clear()
+    assert f"Ipopt {banner.group(1)} (CasADi" in described
+    assert f"Ipopt {'.'.join(map(str, cyipopt.IPOPT_VERSION))} (cyipopt" in described
+    assert (tmp_path / "machine.json").is_file()  # stamped: the next process reads it

@@ -2,6 +2,8 @@
 with every simulation (so a cached result keeps the machine that produced it) and in the report."""
 from __future__ import annotations
 
+import ctypes
+import importlib.util
 import json
 import os
 import platform
@@ -20,7 +22,8 @@ def machine_description() -> str:
     """Host, platform, cores, Python, Pyomo and Ipopt versions, e.g. for the report's timings."""
     from pipelines.runtime.check_setup import _package
     key = json.dumps([platform.node(), platform.platform(), os.cpu_count(), sys.version,
-                      _package("pyomo", "pyomo"), _package("cyipopt", "cyipopt-wheels")], default=str)
+                      _package("pyomo", "pyomo"), _package("casadi", "casadi"),
+                      _package("cyipopt", "cyipopt-wheels")], default=str)
     try:
         stamp = json.loads(MACHINE_STAMP.read_text())
         if stamp.get("key") == key:
@@ -37,13 +40,38 @@ def machine_description() -> str:
 
 
 def _describe() -> str:
+    from importlib import metadata
     import pyomo
     try:
         import cyipopt
         ipopt = getattr(cyipopt, "IPOPT_VERSION", None) or "3.14 (cyipopt-wheels)"
         if isinstance(ipopt, tuple):
             ipopt = ".".join(map(str, ipopt))
+        reference = f"Ipopt {ipopt} (cyipopt {cyipopt.__version__}: the reference route)"
     except ImportError:
-        ipopt = "unavailable"
+        reference = "no Ipopt for the reference route (cyipopt unavailable)"
+    try:
+        compiled = f"Ipopt {casadi_ipopt_version()} (CasADi {metadata.version('casadi')}: the compiled route)"
+    except metadata.PackageNotFoundError:
+        compiled = "no Ipopt for the compiled route (CasADi unavailable)"
     return (f"{platform.node() or 'this machine'}: {platform.platform()}, {os.cpu_count()} cores, "
-            f"Python {platform.python_version()}, Pyomo {pyomo.__version__}, Ipopt {ipopt}")
+            f"Python {platform.python_version()}, Pyomo {pyomo.__version__}, {compiled}, {reference}")
+
+
+def casadi_ipopt_version() -> str:
+    """The version of the Ipopt CasADi bundles (it solves the compiled route; cyipopt's may
+    differ), asked of the library itself (GetIpoptVersion, Ipopt 3.14 and later) without
+    importing CasADi."""
+    spec = importlib.util.find_spec("casadi")
+    folder = Path(spec.origin).parent if spec and spec.origin else None
+    for lib in sorted(folder.glob("*ipopt*")) if folder else []:
+        if not lib.name.startswith(("libipopt.", "ipopt.", "libipopt-")):
+            continue
+        try:
+            get = ctypes.CDLL(str(lib)).GetIpoptVersion
+        except (OSError, AttributeError):
+            continue
+        parts = [ctypes.c_int() for _ in range(3)]
+        get(*map(ctypes.byref, parts))
+        return ".".join(str(p.value) for p in parts)
+    return "of unknown version"

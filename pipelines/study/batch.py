@@ -301,6 +301,10 @@ def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | N
     errors: dict[str, dict] = {}  # this run's errors: what the job tried (not cached)
     run_on: dict = {}             # which executor ran them, and its start-up time
     if todo:
+        # described here first, where the set-up check has usually imported cyipopt already:
+        # workers on this machine then read its stamp instead of each importing cyipopt and
+        # SciPy (0.8 s of CPU) to ask its Ipopt version
+        machine_description()
         from tqdm import tqdm
         bar = tqdm(total=len(todo), desc="simulations", unit="sim", disable=not progress)
         tasks = {keys[j.sim_id]: (j, processed, keys[j.sim_id]) for j in todo}
