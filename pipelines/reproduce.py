@@ -496,7 +496,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         for name, run in STAGES + ([BENCHMARK_STAGE] if args.benchmark else []):
             print(f"[{name}]")
-            t0 = time.perf_counter()
+            t0, drawing = time.perf_counter(), len(log.drawing)
             try:
                 run(args, log)
             except KeyboardInterrupt:
@@ -504,7 +504,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             except Exception as exc:  # noqa: BLE001 - a stage that fails is reported, the rest go on
                 log.problems.append(f"stage {name}: {type(exc).__name__}: {exc}")
                 print(f"  stage {name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-            timings.append((name, time.perf_counter() - t0))
+            # a stage whose figures went beside does not count their time: the table says so
+            label = name if len(log.drawing) == drawing else f"{name} (figures drawn beside)"
+            timings.append((label, time.perf_counter() - t0))
         _finish_drawn(log)
         if log.study is not None:
             from pipelines.report.write import write_report
@@ -521,9 +523,10 @@ def main(argv: Sequence[str] | None = None) -> int:
               "the interrupted ones was kept", file=sys.stderr)
         return 130
     print("\ntime per stage:")
+    width = max(len(name) for name, _ in [*timings, ("total", 0)])
     for name, seconds in timings:
-        print(f"  {name:<14s} {seconds:8.2f} s" + ("  (up to date)" if name in log.reused else ""))
-    print(f"  {'total':<14s} {sum(s for _, s in timings):8.2f} s")
+        print(f"  {name:<{width}s} {seconds:8.2f} s" + ("  (up to date)" if name in log.reused else ""))
+    print(f"  {'total':<{width}s} {sum(s for _, s in timings):8.2f} s")
     for p in log.problems:
         print(f"PROBLEM {p}", file=sys.stderr)
     return 1 if log.problems else 0

@@ -124,6 +124,8 @@ def test_reduced_reproduction_end_to_end(lab, tmp_path):
             assert 0.5 < row.ratio_mean < 2.0
     report = (out / "REPORT.md").read_text()
     assert "## Findings" in report and "figures/fig5.png" in report
+    # no real cyclists, so no process beside this one: every stage's time counts its figures
+    assert "| figures | " in report and "drawn beside" not in report
     for f in ("fig1", "fig2", "fig3", "fig5", "fig6", "fig7", "virtual_lab"):
         assert (out / "figures" / f"{f}.png").is_file(), f
 
