@@ -260,3 +260,18 @@ def test_posthoc_t_tests_are_paired_over_cyclists():
         # two-sided p from the hand t (e.g. 0.0138 for |t| = 5.196, df 3)
         assert t.loc[effect, "p_value"] == pytest.approx(2 * sps.t.sf(abs(t_hand), 3), rel=1e-9), effect
     assert (t.p_value < 0.05).all()  # unpaired: p > 0.7 for every contrast
+
+
+def test_posthoc_with_one_cyclist_gives_no_test_and_no_warning():
+    """One cyclist: a paired t-test is undefined (no spread of differences), so every post-hoc
+    row says NaN, as SciPy's would, without SciPy's divide-by-zero warning; no ANOVA row."""
+    import warnings
+    rows = [{"cyclist": "S1", "condition": cond, "cost": cost, "ratio": r}
+            for (cost, cond), r in {("act", "60rpm_13Nm"): 1.0, ("meta", "60rpm_13Nm"): 2.0,
+                                    ("act", "140rpm_13Nm"): 1.1, ("meta", "140rpm_13Nm"): 0.5}.items()]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        table = anova_and_posthoc(pd.DataFrame(rows))
+    assert set(table.test) == {"paired_t"} and len(table) == 4
+    assert table[["statistic", "p_value", "p_holm"]].isna().all().all()
+    assert set(table.df) == {"0"}

@@ -175,7 +175,7 @@ def anova_and_posthoc(ratios: pd.DataFrame, dv: str = "ratio") -> pd.DataFrame:
     """Two-way repeated-measures ANOVA (cost x condition, statsmodels AnovaRM), then paired
     t-tests (scipy): cost within each condition, and each pair of conditions within each cost;
     Holm-adjusted p-values alongside the raw ones."""
-    from scipy import stats as sps  # here, not at the top: a cached rerun needs neither
+    # SciPy (in _paired_t) and statsmodels here, not at the top: a cached rerun needs neither
     from statsmodels.stats.anova import AnovaRM
     from statsmodels.stats.multitest import multipletests
 
@@ -193,14 +193,14 @@ def anova_and_posthoc(ratios: pd.DataFrame, dv: str = "ratio") -> pd.DataFrame:
     if len(costs) == 2:
         for c in conditions:
             a, b = wide[(costs[0], c)], wide[(costs[1], c)]
-            t = sps.ttest_rel(a, b)
+            statistic, p_value = _paired_t(a, b)
             posthoc.append({"test": "paired_t", "effect": f"{costs[0]} vs {costs[1]} at {c}",
-                            "statistic": t.statistic, "df": f"{len(a) - 1}", "p_value": t.pvalue})
+                            "statistic": statistic, "df": f"{len(a) - 1}", "p_value": p_value})
     for cost in costs:
         for c1, c2 in itertools.combinations(conditions, 2):
-            t = sps.ttest_rel(wide[(cost, c1)], wide[(cost, c2)])
+            statistic, p_value = _paired_t(wide[(cost, c1)], wide[(cost, c2)])
             posthoc.append({"test": "paired_t", "effect": f"{cost}: {c1} vs {c2}",
-                            "statistic": t.statistic, "df": f"{len(wide) - 1}", "p_value": t.pvalue})
+                            "statistic": statistic, "df": f"{len(wide) - 1}", "p_value": p_value})
     if posthoc:
         p = [r["p_value"] for r in posthoc]
         ok = [i for i, v in enumerate(p) if np.isfinite(v)]
@@ -210,6 +210,16 @@ def anova_and_posthoc(ratios: pd.DataFrame, dv: str = "ratio") -> pd.DataFrame:
         for r, a in zip(posthoc, adj):
             r["p_holm"] = a
     return pd.DataFrame(rows + posthoc)
+
+
+def _paired_t(a: pd.Series, b: pd.Series) -> tuple[float, float]:
+    """scipy's paired t-test of a against b: (t, p); NaN for both with fewer than two cyclists,
+    where it is undefined (scipy would say so by dividing by zero)."""
+    if len(a) < 2:
+        return float("nan"), float("nan")
+    from scipy import stats
+    t = stats.ttest_rel(a, b)
+    return t.statistic, t.pvalue
 
 
 def markdown_table(df: pd.DataFrame, floatfmt: str = "{:.3g}") -> str:
