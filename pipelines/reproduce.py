@@ -505,7 +505,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 log.problems.append(f"stage {name}: {type(exc).__name__}: {exc}")
                 print(f"  stage {name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             # a stage whose figures went beside does not count their time: the table says so
-            label = name if len(log.drawing) == drawing else f"{name} (figures drawn beside)"
+            beside = "drawn beside" if name == "figures" else "figures drawn beside"
+            label = name if len(log.drawing) == drawing else f"{name} ({beside})"
             timings.append((label, time.perf_counter() - t0))
         _finish_drawn(log)
         if log.study is not None:
