@@ -22,8 +22,9 @@ def machine_description() -> str:
     """Host, platform, cores, Python, Pyomo and Ipopt versions, e.g. for the report's timings."""
     from pipelines.runtime.check_setup import _package
     key = json.dumps([platform.node(), platform.platform(), os.cpu_count(), sys.version,
-                      _package("pyomo", "pyomo"), _package("casadi", "casadi"),
-                      _package("cyipopt", "cyipopt-wheels")], default=str)
+                      _package("pyomo", "pyomo"), _package("cyipopt", "cyipopt-wheels"),
+                      [(str(lib), lib.stat().st_size, lib.stat().st_mtime_ns) for lib in _casadi_ipopt_libraries()]],
+                     default=str)
     try:
         stamp = json.loads(MACHINE_STAMP.read_text())
         if stamp.get("key") == key:
@@ -62,11 +63,7 @@ def casadi_ipopt_version() -> str:
     """The version of the Ipopt CasADi bundles (it solves the compiled route; cyipopt's may
     differ), asked of the library itself (GetIpoptVersion, Ipopt 3.14 and later) without
     importing CasADi."""
-    spec = importlib.util.find_spec("casadi")
-    folder = Path(spec.origin).parent if spec and spec.origin else None
-    for lib in sorted(folder.glob("*ipopt*")) if folder else []:
-        if not lib.name.startswith(("libipopt.", "ipopt.", "libipopt-")):
-            continue
+    for lib in _casadi_ipopt_libraries():
         try:
             get = ctypes.CDLL(str(lib)).GetIpoptVersion
         except (OSError, AttributeError):
@@ -75,3 +72,12 @@ def casadi_ipopt_version() -> str:
         get(*map(ctypes.byref, parts))
         return ".".join(str(p.value) for p in parts)
     return "of unknown version"
+
+
+def _casadi_ipopt_libraries() -> list[Path]:
+    """The Ipopt libraries in the casadi package's folder (none without CasADi)."""
+    spec = importlib.util.find_spec("casadi")
+    if spec is None or not spec.origin:
+        return []
+    return [lib for lib in sorted(Path(spec.origin).parent.glob("*ipopt*"))
+            if lib.name.startswith(("libipopt.", "ipopt.", "libipopt-"))]
