@@ -1,7 +1,9 @@
 """The solver chain: a Pyomo.DAE problem solved through cyipopt, and clear set-up errors."""
+import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pyomo.dae as dae
@@ -107,3 +109,16 @@ def test_the_machine_description_names_the_ipopt_that_solves_each_route(tmp_path
     assert f"Ipopt {banner.group(1)} (CasADi" in described
     assert f"Ipopt {'.'.join(map(str, cyipopt.IPOPT_VERSION))} (cyipopt" in described
     assert (tmp_path / "machine.json").is_file()  # stamped: the next process reads it
+    # the stamp is reused only while this code and the packages it names are unchanged
+    stamp = json.loads((tmp_path / "machine.json").read_text())
+    (tmp_path / "machine.json").write_text(json.dumps({**stamp, "description": "an old description"}))
+    machine.machine_description.cache_clear()
+    try:
+        assert machine.machine_description() == "an old description"
+        edited = tmp_path / "machine.py"
+        edited.write_text(Path(machine.__file__).read_text() + "\n# an edit\n")
+        monkeypatch.setattr(machine, "__file__", str(edited))
+        machine.machine_description.cache_clear()
+        assert machine.machine_description() == described
+    finally:
+        machine.machine_description.cache_clear()

@@ -3,6 +3,7 @@ with every simulation (so a cached result keeps the machine that produced it) an
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import importlib.util
 import json
 import os
@@ -21,7 +22,9 @@ MACHINE_STAMP = Path(os.environ.get("MACHINE_STAMP", REPOSITORY / "data" / "mach
 def machine_description() -> str:
     """Host, platform, cores, Python, Pyomo and Ipopt versions, e.g. for the report's timings."""
     from pipelines.runtime.check_setup import _package
-    key = json.dumps([platform.node(), platform.platform(), os.cpu_count(), sys.version,
+    # this file's own bytes too: an edit of how the machine is described describes it again
+    key = json.dumps([hashlib.sha256(Path(__file__).read_bytes()).hexdigest(),
+                      platform.node(), platform.platform(), os.cpu_count(), sys.version,
                       _package("pyomo", "pyomo"), _package("cyipopt", "cyipopt-wheels"),
                       [(str(lib), lib.stat().st_size, lib.stat().st_mtime_ns) for lib in _casadi_ipopt_libraries()]],
                      default=str)
