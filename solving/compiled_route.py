@@ -14,9 +14,11 @@ reports (model.reporting: the series declared with `report` and every scalar nam
 so a Result is read from the model's own expressions at the solution in microseconds.
 
 CasADi builds the Lagrangian's Hessian by algorithmic differentiation when the solver is
-created, which costs about a second, and the conversion about half a second more; the created
-solver and its report Function are saved to `COMPILED_DIR` under a key, so another process loads
-them in milliseconds. The key (`structure_key`) is one of two:
+created, which costs about a second, and the conversion about half a second more. The converted
+problem (a Function of x and p giving f and g) and its report Function are saved to
+`COMPILED_DIR` under a key, so another process loads them in milliseconds and only creates its
+solver: a saved solver, its derivatives included, is eight to ten times the size and takes as long
+to save and load as CasADi takes to derive them again, to the same bits. The key (`structure_key`) is one of two:
 - for a model exactly as `model.ocp.build_model` built it with a built-in cost (its snapshot,
   model.declaration.snapshot, unchanged by identity): what fixed that structure (m.structure_spec),
   the code that declares and converts it (SOLVER_CODE and all it imports), the Pyomo and CasADi versions and the Ipopt options, known
@@ -235,8 +237,8 @@ def ipopt_options(options: dict | None = None) -> dict:
     """The reference route's Ipopt options for nlpsol: plain Ipopt's own settings, nothing of
     CasADi's (no printing, no timing output, no CasADi-side error on failure)."""
     ipopt = {k: v for k, v in {**DEFAULT_IPOPT_OPTIONS, **(options or {})}.items() if k != "sb"}
-    # no NLP gradient function (only CasADi's post-processing of the Params' multipliers uses
-    # it, and it would be a quarter of the saved solver, loaded by every process)
+    # no NLP gradient function: only CasADi's post-processing of the Params' multipliers uses
+    # it, and every process would spend time deriving it
     return {"ipopt": {**ipopt, "sb": "yes"}, "print_time": False, "error_on_fail": False,
             "calc_lam_p": False, "no_nlp_grad": True}
 
@@ -260,7 +262,7 @@ SOLVER_CODE = ("model.ocp", "solving.compiled_route")
 
 def model_source_hash() -> str:
     """SHA-256 of the code that declares and converts the problem (SOLVER_CODE and all it
-    imports): a saved solver is only reused by the code that made it."""
+    imports): a saved problem is only reused by the code that made it."""
     return code_digest(SOLVER_CODE)
 
 
@@ -275,7 +277,7 @@ def built_unedited(m: pyo.ConcreteModel) -> bool:
 
 
 def structure_key(m: pyo.ConcreteModel, opts: dict) -> str | None:
-    """Key of the saved solver of a model exactly as build_model made it with a built-in cost:
+    """Key of the saved problem of a model exactly as build_model made it with a built-in cost:
     its structure (`m.structure_spec`: fibres, cost, nodes, constants, curves), the code that makes it (model_source_hash),
     the Pyomo and CasADi versions and the Ipopt options. None for any other model: its key is
     then the converted problem's (`problem_key`)."""
@@ -298,10 +300,10 @@ def problem_key(nlp: dict, report: Any, opts: dict) -> str:
 
 def compile_model(m: pyo.ConcreteModel, options: dict | None = None,
                   cache_dir: Path | None = COMPILED_DIR) -> CompiledProblem:
-    """Convert `m` to CasADi and create its Ipopt solver and report Function, or load the ones
-    another process made for the same problem from `cache_dir` (None: no cache across
-    processes). The key: `structure_key` if it has one (loaded without converting), else the
-    converted problem's (`problem_key`: converted, then loaded if saved)."""
+    """Convert `m` to CasADi, or load the conversion another process saved for the same problem
+    in `cache_dir` (None: no cache across processes), and create its Ipopt solver. The key:
+    `structure_key` if it has one (loaded without converting), else the converted problem's
+    (`problem_key`: converted, then loaded if saved)."""
     from model.declaration import snapshot
     from model.reporting import reported_expressions
     t0 = time.perf_counter()
@@ -326,15 +328,16 @@ def compile_model(m: pyo.ConcreteModel, options: dict | None = None,
             if built is None:
                 nlp, report, used, report_used = convert()
                 t1 = time.perf_counter()
-                built = _create(_path(cache_dir, key), nlp, report, used, report_used, opts)
+                built = _keep(_path(cache_dir, key), nlp, report, used, report_used)
     else:  # the converted problem is its own key
         nlp, report, used, report_used = convert()
         t1 = time.perf_counter()
         key = problem_key(nlp, report, opts) if cache_dir is not None else None
         with _compiling(_path(cache_dir, key)):
             built = (_load(_path(cache_dir, key), *sizes)
-                     or _create(_path(cache_dir, key), nlp, report, used, report_used, opts))
-    solver, report, used, report_used, loaded = built
+                     or _keep(_path(cache_dir, key), nlp, report, used, report_used))
+    problem, report, used, report_used, loaded = built
+    solver = ca.nlpsol("solver", "ipopt", problem, opts)  # outside the lock: each process its own
     seconds["load_s" if loaded else "solver_s"] = time.perf_counter() - t1
     return CompiledProblem([all_vars[k] for k in used], params, constraints, solver, key, loaded,
                            report=report, report_variables=[all_vars[k] for k in report_used],
@@ -348,8 +351,8 @@ def _path(cache_dir: Path | None, key: str | None) -> Path | None:
 
 @contextlib.contextmanager
 def _compiling(path: Path | None):
-    """Hold `path`'s lock file while its solver is loaded or made: two processes that need one
-    structure at once (batch workers, two runs sharing data/compiled) make it once, and the
+    """Hold `path`'s lock file while its problem is loaded or converted: two processes that need
+    one structure at once (batch workers, two runs sharing data/compiled) convert it once, and the
     second loads what the first saved instead of spending the same seconds again."""
     if path is None:
         yield
@@ -359,21 +362,22 @@ def _compiling(path: Path | None):
 
 
 def _load(path: Path | None, n_params: int, n_constraints: int, n_reported: int):
-    """(solver, report, positions of the solver's variables, of the report's, True) from
+    """(problem, report, positions of the problem's variables, of the report's, True) from
     `path` if a whole one is there for a problem of this size, else None."""
     if path is None or not (path.is_file() and path.with_suffix(".json").is_file()):
         return None
     try:
         layout = json.loads(path.with_suffix(".json").read_text())
-        solver = ca.Function.load(str(path))
+        problem = ca.Function.load(str(path))
         report = ca.Function.load(str(_report_path(path)))
-        if (solver.size1_in("x0"), solver.size1_in("p"), solver.size1_in("lbg"),
+        if (problem.name_in(), problem.name_out()) != (["x", "p"], ["f", "g"]) or (
+                problem.size1_in("x"), problem.size1_in("p"), problem.size1_out("g"),
                 report.size1_in(0), report.size1_in(1), report.size1_out(0)) != (
                 len(layout["x"]), n_params, n_constraints, len(layout["report_x"]), n_params, n_reported):
             return None  # not this model's problem after all: rebuild
     except Exception:  # a truncated or incompatible file: rebuild it
         return None
-    return solver, report, layout["x"], layout["report_x"], True
+    return problem, report, layout["x"], layout["report_x"], True
 
 
 def _report_path(path: Path) -> Path:
@@ -409,13 +413,13 @@ def _convert(all_vars, params, constraints, objective, reported):
     return {"x": x, "p": p, "f": f, "g": g}, report, used, report_used
 
 
-def _create(path: Path | None, nlp: dict, report, used: list[int], report_used: list[int], opts: dict):
-    """The Ipopt solver created (and saved to `path` with the report Function):
-    (solver, report, positions, report positions, False)."""
-    solver = ca.nlpsol("solver", "ipopt", nlp, opts)
+def _keep(path: Path | None, nlp: dict, report, used: list[int], report_used: list[int]):
+    """The converted problem as the Function nlpsol takes, saved to `path` with the report
+    Function: (problem, report, positions, report positions, False)."""
+    problem = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
     if path is not None:
-        _save_atomic(solver, report, path, used, report_used)
-    return solver, report, used, report_used, False
+        _save_atomic(problem, report, path, used, report_used)
+    return problem, report, used, report_used, False
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
@@ -425,18 +429,18 @@ def _flat(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def _save_atomic(solver, report, path: Path, used: list[int], report_used: list[int]) -> None:
-    """The solver, its report Function and the positions of their variables (path.json,
-    written last: a solver is only loaded when all three exist)."""
+def _save_atomic(problem, report, path: Path, used: list[int], report_used: list[int]) -> None:
+    """The problem, its report Function and the positions of their variables (path.json,
+    written last: a problem is only loaded when all three exist)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     prefix = path.name.split("-")[0]
-    for old in path.parent.glob("*.casadi"):  # solvers made by another version of model/
+    for old in path.parent.glob("*.casadi"):  # problems made by another version of model/
         if not old.name.startswith(prefix + "-"):
             for stale in (old, old.with_suffix(".json"), old.with_suffix(".lock")):
                 stale.unlink(missing_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        for fn, target in ((solver, path), (report, _report_path(path))):
+        for fn, target in ((problem, path), (report, _report_path(path))):
             fn.save(str(tmp))
             tmp.replace(target)
         tmp.write_text(json.dumps({"x": used, "report_x": report_used}))
