@@ -98,7 +98,10 @@ def force_in_ground(f_normal, f_radial, theta) -> np.ndarray:
 
 
 def design_trial(c: Cyclist, cond: Condition, profile: PedalProfile,
-                 rng: np.random.Generator) -> PedallingTrial:
+                 rng: np.random.Generator) -> tuple[PedallingTrial, tuple[np.ndarray, Poses]]:
+    """The trial, its force scale set so that the right leg delivers half the condition's mean
+    power, and the leg's coordinates and poses at the analog samples (`PedallingTrial.posed`),
+    which its recording reuses: closing the loop at the analog rate is most of the lab's time."""
     omega = cond.omega
     delta = world.CADENCE_FLUCTUATION["high_torque" if cond.torque_nm > world.HIGH_TORQUE_NM else "low_torque"]
     # speed peaks just after each leg's downstroke (crank at about 135 and 315 degrees)
@@ -110,13 +113,19 @@ def design_trial(c: Cyclist, cond: Condition, profile: PedalProfile,
     mod = 1.0 + world.FORCE_CYCLE_SD * rng.standard_normal(world.CYCLES_PER_TRIAL + 3)
     trial = PedallingTrial(c, cond, crank, random_sway(rng), profile, 1.0, tuple(mod), n_frames)
     # scale: the right leg delivers half the condition's mean power over the whole cycles
-    t = np.arange(n_frames * int(world.ANALOG_RATE_HZ / world.MARKER_RATE_HZ)) / world.ANALOG_RATE_HZ
+    t = _analog_times(n_frames)
+    posed = trial.posed(t)
     cyc = trial.cycles_from_start(t)
     whole = cyc < np.floor(cyc[-1])
-    fn, _ = trial.pedal_forces(t[whole])
-    power_right = np.mean(fn * c.crank_length * crank.velocity(t[whole]))
+    fn, _ = trial.pedal_forces(t, *posed)
+    power_right = np.mean(fn[whole] * c.crank_length * crank.velocity(t[whole]))
     scale = 0.5 * cond.power_w / power_right
-    return PedallingTrial(c, cond, crank, trial.sway, profile, scale, tuple(mod), n_frames)
+    return PedallingTrial(c, cond, crank, trial.sway, profile, scale, tuple(mod), n_frames), posed
+
+
+def _analog_times(n_frames: int) -> np.ndarray:
+    """The analog samples' times over a trial of `n_frames` marker frames, s."""
+    return np.arange(n_frames * int(world.ANALOG_RATE_HZ / world.MARKER_RATE_HZ)) / world.ANALOG_RATE_HZ
 
 
 def _truth_frame(t, q, extra: dict[str, np.ndarray]) -> pd.DataFrame:
@@ -144,14 +153,17 @@ def record_static(c: Cyclist, marker_set: MarkerSet, local: dict, rng: np.random
     return rec, _truth_frame(np.arange(n) / world.MARKER_RATE_HZ, q, {})
 
 
-def record_pedalling(trial: PedallingTrial, marker_set: MarkerSet, local: dict,
+def record_pedalling(trial: PedallingTrial, analog_posed: tuple[np.ndarray, Poses],
+                     marker_set: MarkerSet, local: dict,
                      rng: np.random.Generator) -> tuple[Recording, pd.DataFrame]:
+    """The trial's recording and truth; `analog_posed`: its coordinates and poses at the analog
+    samples, as design_trial returned them."""
     c = trial.cyclist
     t = np.arange(trial.n_frames) / world.MARKER_RATE_HZ
     q, poses = trial.posed(t)  # poses: forward_kinematics(q, c.leg), computed once
     markers = observe(poses, marker_set, local, rng, marker_set.labels, gaps=True)
-    t_a = np.arange(trial.n_frames * int(world.ANALOG_RATE_HZ / world.MARKER_RATE_HZ)) / world.ANALOG_RATE_HZ
-    fn, fr = trial.pedal_forces(t_a)
+    t_a = _analog_times(trial.n_frames)
+    fn, fr = trial.pedal_forces(t_a, *analog_posed)
     analogs = np.stack([fn, fr], -1) + world.FORCE_NOISE_N * rng.standard_normal((t_a.size, 2))
     rec = Recording(path="", marker_labels=marker_set.labels, marker_rate=world.MARKER_RATE_HZ,
                     markers=markers, analog_labels=ANALOG_LABELS, analog_rate=world.ANALOG_RATE_HZ,
@@ -201,8 +213,8 @@ def record_session(index: int, c: Cyclist, marker_set: MarkerSet, kautz: dict, s
         group = world.KAUTZ_GROUP["high" if cond.torque_nm > world.HIGH_TORQUE_NM else "low"]
         r = rng(k)
         profile = cyclist_profile(r, group, kautz)
-        trial = design_trial(c, cond, profile, r)
-        rec, df = record_pedalling(trial, marker_set, local, r)
+        trial, analog_posed = design_trial(c, cond, profile, r)
+        rec, df = record_pedalling(trial, analog_posed, marker_set, local, r)
         name = f"{c.id}_{cond.label}"
         trials.append(Trial(file=f"{name}.c3d", type="pedalling", condition=cond))
         write_recording(rec, raw / f"{name}.c3d")
