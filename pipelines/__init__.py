@@ -6,6 +6,8 @@ checks it): `runtime` (how work runs), `recordings` (formats, marker sets, the p
 stages that run them: `reproduce`, `simulate`, `robustness`. `refit` holds the tools that refit
 committed coefficients.
 """
+import atexit
+import gc
 import os
 from pathlib import Path
 
@@ -23,3 +25,11 @@ REPOSITORY = Path(__file__).resolve().parents[1]
 THREADS_PER_PROCESS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 for _name, _value in THREADS_PER_PROCESS.items():
     os.environ.setdefault(_name, _value)
+
+#: every process that imports the pipelines ends without collecting the reference cycles it still
+#: holds (the Pyomo models, CasADi graphs and figures of a batch's worker; the tables of the main
+#: process): the operating system takes a process's memory back at once, and that last collection
+#: took a second or more of each process's exit after a run from scratch (docs/running.md).
+#: atexit runs gc.freeze before the interpreter's own last collections, which then pass over
+#: everything that was alive; what reference counting frees (a file closed by its owner) still is.
+atexit.register(gc.freeze)
