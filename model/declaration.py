@@ -7,12 +7,13 @@ these; nothing here solves.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Callable
-
-import pyomo.environ as pyo
+from typing import TYPE_CHECKING, Callable
 
 from model.defaults import CostConstants, ModelSettings
 from model.metabolics import scaling_for
+
+if TYPE_CHECKING:
+    import pyomo.environ as pyo
 
 
 def snapshot(m: pyo.ConcreteModel) -> tuple:
@@ -23,6 +24,7 @@ def snapshot(m: pyo.ConcreteModel) -> tuple:
     expressions are immutable, so an edit after building (a constraint or Expression given a new
     expression, one added, removed or (de)activated) gives a snapshot that differs, compared by
     identity (`same_snapshot`); `build_model` keeps the one it built (m.built_snapshot)."""
+    import pyomo.environ as pyo  # here: a batch's parent orders its jobs by structure without Pyomo
     comps = tuple((c.name, c.ctype.__name__, len(c) if c.is_indexed() else 1)
                   for c in m.component_objects(active=True, descend_into=True))
     exprs = tuple(d.expr for ctype in (pyo.Constraint, pyo.Expression, pyo.Objective)

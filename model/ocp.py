@@ -37,34 +37,20 @@ from model.activation import activation_rate
 from model.curves import tendon_length_from_force, tendon_length_rate
 from model.declaration import snapshot, structure_spec
 from model.defaults import (ANKLE_SUPPORTS, DEFAULT_ANKLE_RESERVE, DEFAULT_SETTINGS,
-                            FIBRE_COMBINATIONS, FIBRE_TYPES, STUDY_MUSCLES, TRICEPS_SURAE_F0,
+                            FIBRE_COMBINATIONS, TRICEPS_SURAE_F0,
                             AnkleReserve, CostConstants, CurveParameters, ModelSettings, Tendon)
 from model.fibres import FibreType
 from model.force import tendon_force
 from model.metabolics import metabolic_rate, scaling_for
 from model.muscle_paths import load_paths
-from model.muscle_sets import FIBRE_SLOTS, MuscleSet, MuscleSetError, check_available, reference_unit
+from model.muscle_sets import MuscleSetError, check_available
 from model.reporting import report
-from model.muscle_tendon_unit import (MuscleTendonUnit, fibre_length, fibre_velocity,
-                                      normalised_shortening_velocity)
+from model.muscle_tendon_unit import fibre_length, fibre_velocity, normalised_shortening_velocity
+from model.units import Unit, problem_units
 from model.skeleton import derive, param_values, thigh_inputs
 
 JOINTS = ("knee", "ankle")
 COORD_OF = {"knee": "knee_flexion", "ankle": "ankle_dorsiflexion"}
-
-
-@dataclass(frozen=True)
-class Unit:
-    """One muscle-tendon unit of the problem: its architecture (its muscle's, scaled to the
-    cyclist, with its share of the muscle's F0), fibre type, the fibre slot it fills ("pf1",
-    "pf2"; None for a muscle not split into fibre types) and its muscle's path (the muscle's
-    name in the reference model)."""
-
-    name: str
-    mtu: MuscleTendonUnit
-    fibre: FibreType
-    path: str
-    slot: str | None = None
 
 
 @dataclass(frozen=True)
@@ -107,31 +93,6 @@ def set_fibres(m: pyo.ConcreteModel, fibres: str | Sequence[FibreType]) -> None:
         m.fibre_tau_act[i].set_value(f.tau_act)
         m.fibre_tau_deact[i].set_value(f.tau_deact)
     m.fibre_list = fibre_list
-
-
-def problem_units(fibres: Sequence[FibreType], mtu_scale: float,
-                  plantarflexor_F0: float | None = None,
-                  muscles: MuscleSet = STUDY_MUSCLES) -> list[Unit]:
-    """The units of a muscle set (model.muscle_sets), in its order: each split muscle as one
-    unit per fibre slot with its share of the muscle's F0 and that slot's fibre type, each other
-    muscle as one unit of its fixed type. `plantarflexor_F0` (N: the strength setting) replaces
-    the F0 of a set's one split muscle."""
-    split = muscles.split_muscles
-    if plantarflexor_F0 and len(split) != 1:
-        raise MuscleSetError(f"muscle set {muscles.name!r}: the strength setting gives one split muscle "
-                             f"more F0, and this set has {len(split)}")
-    units = []
-    for mus in muscles.muscles:
-        mtu = reference_unit(mus.name).scaled(mtu_scale)
-        if not mus.split:
-            units.append(Unit(mus.label, mtu, FIBRE_TYPES[mus.fibre], mus.name))
-            continue
-        if len(fibres) != len(mus.shares):
-            raise ValueError(f"{len(fibres)} fibre types for {mus.name}'s {len(mus.shares)} fibre-type units")
-        mtu = mtu.with_force(plantarflexor_F0) if plantarflexor_F0 else mtu
-        for name, share, f, slot in zip(mus.unit_names(), mus.shares, fibres, FIBRE_SLOTS):
-            units.append(Unit(name, mtu.with_force(mtu.F0 * share), f, mus.name, slot))
-    return units
 
 
 # --- building blocks -------------------------------------------------------------------------

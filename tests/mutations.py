@@ -27,7 +27,7 @@ M = [
      "activation_rate(m.e[i, t], m.a[i, t], DORSIFLEXOR_FIBRE if i.startswith('pf') else unit[i].fibre, curves))", [PHYS]),
  ("pf-forces-all-slow", "model/ocp.py", "m.a[i, t], m.l_mt[i, t], m.v_mt[i, t], unit[i].mtu, unit[i].fibre, curves, *tendon(i, t))",
      "m.a[i, t], m.l_mt[i, t], m.v_mt[i, t], unit[i].mtu, unit['pf1'].fibre if i.startswith('pf') else unit[i].fibre, curves, *tendon(i, t))", [PHYS]),
- ("pf-full-F0-each", "model/ocp.py", "units.append(Unit(name, mtu.with_force(mtu.F0 * share), f, mus.name, slot))",
+ ("pf-full-F0-each", "model/units.py", "units.append(Unit(name, mtu.with_force(mtu.F0 * share), f, mus.name, slot))",
   "units.append(Unit(name, mtu, f, mus.name, slot))", [PHYS]),
  ("every-muscle-gasmeds-architecture", "model/ocp.py", "mtu = reference_unit(mus.name).scaled(mtu_scale)",
   "mtu = reference_unit('gasmed_r' if mus.split else mus.name).scaled(mtu_scale)", [PHYS]),

@@ -262,3 +262,25 @@ def test_two_batches_report_as_one():
     assert (merged["solved"], merged["cached"]) == (3, 1)
     assert merged["outcomes"] == {"solved": 2, "failed": 1} and merged["wall_s"] == 3.0
     assert merged["startup_s"] == 0.5
+
+
+def test_the_batch_orders_its_jobs_by_structure_without_pyomo():
+    """The batch's parent lists and orders its jobs by their muscle units (model.units) without
+    importing Pyomo, which only the workers that build a model need (half a second of the
+    parent's time): the triceps surae's structure, the most units, first."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    code = ("import sys\n"
+            "from dataclasses import replace\n"
+            "from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS\n"
+            "from pipelines.study.batch import Job, order_by_structure, muscle_units\n"
+            "tri = replace(DEFAULT_SETTINGS, muscles=MUSCLE_SETS['triceps-surae'])\n"
+            "jobs = [Job('a', 'pedalling', 'C01_60rpm_13Nm', 'slow-fast', 'meta'),\n"
+            "        Job('b', 'pedalling', 'C01_60rpm_13Nm', 'slow-fast', 'meta', settings=tri),\n"
+            "        Job('c', 'pedalling', 'C01_80rpm_14Nm', 'slow-fast', 'act')]\n"
+            "print(' '.join(j.sim_id for j in order_by_structure(jobs)), len(muscle_units(jobs[1])),\n"
+            "      'pyomo' in ' '.join(sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1],
+                         capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["b", "a", "c", "7", "False"]

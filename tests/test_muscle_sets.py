@@ -10,7 +10,8 @@ from model.defaults import (DEFAULT_SETTINGS, FAST, MIXED, MUSCLE_SETS, SLOW, ST
                             TRICEPS_SURAE_F0, muscle_set)
 from model.muscle_paths import load_paths
 from model.muscle_sets import MuscleSetError, load_muscle_set, reference_unit
-from model.ocp import build_model, problem_units
+from model.ocp import build_model
+from model.units import problem_units
 
 #: the reference model's values as OpenSim 4.6 reads them (Model.getMuscles(): max isometric
 #: force N, optimal fibre length m, tendon slack length m, pennation at optimal rad)

@@ -27,7 +27,7 @@ def ankle_capacity(trial: ProcessedTrial, fibres: str | tuple, plantarflexor_F0:
     in the sign convention of the generalised forces (dorsiflexion positive). Each unit's
     muscle-tendon kinematics from its fitted path at the trial's angles and rates, as the
     optimal-control problem computes them."""
-    from model.ocp import problem_units
+    from model.units import problem_units
     g = trial.grid
     scale = trial.meta["mtu_scale"]
     q = {c: g[f"{c}_rad"].to_numpy() for c in ANGLES}

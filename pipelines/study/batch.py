@@ -187,7 +187,7 @@ def run_job(job: Job, processed: Path, key: str) -> tuple:
 def muscle_units(job: Job) -> list[dict]:
     """The job's units: name, muscle (reference-model name), fibre slot (None: not split), fibre
     type and F0 (N, the reference model's, unscaled: scaling leaves F0 alone)."""
-    from model.ocp import problem_units
+    from model.units import problem_units
     return [{"unit": u.name, "muscle": u.path, "slot": u.slot, "fibre": u.fibre.name, "F0_n": u.mtu.F0}
             for u in problem_units(job.fibre_types, 1.0, None, job.settings.muscles)]
 
