@@ -78,7 +78,7 @@ REAL_CYCLISTS_CODE = ("pipelines.processing.process", "pipelines.processing.open
 VELOCITY_CODE = ("pipelines.study.velocity_at_peak_force",)
 VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.record", "pipelines.figures.virtual_lab")
 FIGURES_CODE = ("pipelines.figures.paper",)
-RESULT_FIGURES_CODE = ("pipelines.figures.results", "pipelines.figures.real_cyclist")
+RESULT_FIGURES_CODE = ("pipelines.figures.result_figures", "pipelines.figures.results", "pipelines.figures.real_cyclist")
 
 
 def _reused(log: RunLog, stage: str, record: dict) -> None:
@@ -380,7 +380,7 @@ def _summarise_batch(study: StudyResult, log: RunLog) -> None:
 
 def _result_figures(args: Options, study: StudyResult, executor=None) -> tuple[list[Path], dict[str, str], bool]:
     """The figures of the study's results (drawn on `executor`'s workers where they share this
-    machine's files: pipelines.figures.results.study_figures), or those the last run drew from
+    machine's files: pipelines.figures.result_figures.study_figures), or those the last run drew from
     the same results: (paths, {figure: why it failed}, reused)."""
     series = [Path(r["series_file"]) for r in study.rows.values() if r.get("series_file")]
     stage = Stage("result figures", stamp_path(args.out / "figures", "results"),
@@ -391,7 +391,7 @@ def _result_figures(args: Options, study: StudyResult, executor=None) -> tuple[l
         print("  result figures up to date")
         return [Path(p) for p in record["figures"]], {}, True
     stage.begin()
-    from pipelines.figures.results import study_figures
+    from pipelines.figures.result_figures import study_figures
     figures, failed = study_figures(study, args.processed, args.out, executor=executor)
     if not failed:  # a figure that failed is tried again next time
         stage.done(figures, {"figures": [str(p) for p in figures]})

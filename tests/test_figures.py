@@ -64,7 +64,8 @@ def test_the_result_figures_drawn_by_workers_come_back_in_order_with_their_failu
     worker, or a cluster elsewhere, they are drawn here."""
     from pathlib import Path
 
-    import pipelines.figures.results as fr
+    import pipelines.figures.result_figures as fr
+    import pipelines.figures.results as results
     from pipelines.runtime.executor import Outcome
     calls = []
 
@@ -80,7 +81,7 @@ def test_the_result_figures_drawn_by_workers_come_back_in_order_with_their_failu
                 yield (Outcome(key, crashed="the Dask worker running it died") if key == "fig6"
                        else Outcome(key, value=fn(*args)))
 
-    monkeypatch.setattr(fr, "draw_study_figures", draw)
+    monkeypatch.setattr(results, "draw_study_figures", draw)  # the workers call it by name
     paths, failed = fr.study_figures(None, Path("processed"), Path("out"), executor=Workers())
     assert calls == [(n,) for n in fr.DRAWING_ORDER if n != "fig6"]
     assert paths == [Path(f"{n}.png") for n in fr.STUDY_FIGURES if n != "fig6"]
@@ -91,3 +92,16 @@ def test_the_result_figures_drawn_by_workers_come_back_in_order_with_their_failu
         assert fr.study_figures(None, Path("processed"), Path("out"), executor=Workers())[0] == [
             Path(f"{n}.png") for n in fr.STUDY_FIGURES]
         assert calls == [fr.STUDY_FIGURES]
+
+
+def test_the_process_that_hands_out_the_result_figures_loads_no_matplotlib():
+    """The batch's parent gives each result figure to a worker by name; only the worker that
+    draws imports matplotlib (half a second of a process)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    code = ("import sys, pipelines.figures.result_figures\n"
+            "print(any(m.startswith(('matplotlib', 'seaborn')) for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1],
+                         capture_output=True, text=True, check=True).stdout
+    assert out == "False\n"

@@ -178,7 +178,7 @@ TABLES = ("table1", "table1_stats")
 @dataclass(frozen=True)
 class StudyResult:
     """What a run of the study gives, read by `python -m pipelines.reproduce`, the figures
-    (pipelines.figures.results.study_figures) and the report (pipelines.report.write)."""
+    (pipelines.figures.result_figures.study_figures) and the report (pipelines.report.write)."""
 
     sims: pd.DataFrame        # paper/results/simulations.csv: one row per simulation
     rows: dict[str, dict]     # each simulation's cached result (scalars, series file), by sim_id
@@ -228,7 +228,7 @@ def run_study(processed: Path, out: Path, cache: Path, workers: int | None = Non
               settings: ModelSettings = DEFAULT_SETTINGS, scheduler: str | None = None,
               executor: Executor | None = None) -> StudyResult:
     """The scaling rule, the batch with its constants (`run_simulations`, on `executor` if given)
-    and its tables (`statistics_of`); the figures: pipelines.figures.results.study_figures."""
+    and its tables (`statistics_of`); the figures: pipelines.figures.result_figures.study_figures."""
     t0 = time.perf_counter()
     sims, rows, batch_stats, scaling = run_simulations(processed, out, cache, workers, only, sensitivity,
                                                        progress, settings, scheduler, executor=executor)
