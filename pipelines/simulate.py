@@ -18,7 +18,8 @@ from model.muscle_sets import MuscleSetError
 from solving.routes import SOLVER_ROUTES
 from pipelines.study.model_options import add_model_options, settings_from
 from pipelines.study.batch import reference_trial, sim_id
-from pipelines.study.one_simulation import simulate, write_result
+from pipelines.study.one_simulation import simulate
+from pipelines.study.result_files import write_result
 
 
 def by_the_scaling_rule(processed: Path, settings: ModelSettings, seed: int = 0) -> ModelSettings:

@@ -60,7 +60,7 @@ def constructed_job(job, processed, key):
     run is solving the key ($RACE_SECOND_SOLVING)."""
     import pandas as pd
 
-    from solving.solution import Result
+    from solving.result import Result
     writer = os.environ["RACE_WRITER"]
     if writer == "second":
         Path(os.environ["RACE_SECOND_SOLVING"]).touch()
@@ -101,13 +101,13 @@ def race_main(processed: str, cache: str, second: bool) -> None:
     """One run of run_batch on `cache` with one constructed job; prints its rows as JSON. The
     `second` run starts once the other run is writing (a temporary file is in the cache)."""
     import pipelines.study.batch as batch
-    import pipelines.study.one_simulation as simulate
+    import pipelines.study.result_files as result_files
     from pipelines.study.batch import Job, run_batch
     cache = Path(cache)
     if second:
         _wait_for(lambda: list(cache.glob(".*.tmp*")), "the first run to write")
     batch.run_job = constructed_job
-    simulate.write_atomic = _write_atomic_once_the_second_solves
+    result_files.write_atomic = _write_atomic_once_the_second_solves
     job = Job("race", "isometric", "C01_isometric", "slow-fast", "act")
     rows, stats = run_batch(Path(processed), cache, [job], workers=1, progress=False,
                             executor=InlineExecutor())

@@ -221,7 +221,7 @@ def test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves(lab, tmp
 
 def _fake_result(status, seed):
     import pandas as pd
-    from solving.solution import Result
+    from solving.result import Result
     return Result(status=status, message=f"{status} (constructed)", iterations=1, seed=seed, objective=1.0,
                   terms={}, shares={}, timings={}, series=pd.DataFrame())
 

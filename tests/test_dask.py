@@ -46,7 +46,7 @@ def study_settings():
 def by_processes(lab, study_settings, tmp_path_factory):
     """The reduced batch solved in this process, one job after another (batch.run_job, as a
     worker runs it): the reference."""
-    from pipelines.study.one_simulation import write_result
+    from pipelines.study.result_files import write_result
     out = tmp_path_factory.mktemp("in_this_process")
     jobs = select(study_jobs(lab / "processed", sensitivity=False, settings=study_settings), REDUCED)
     reference = {}

@@ -163,7 +163,7 @@ def run_job(job: Job, processed: Path, key: str) -> tuple:
     """In a worker: solve (retrying from other seeds after a solver failure, not after an error);
     returns the result and its metadata. Writes nothing: the parent caches a result once it has
     it whole."""
-    from solving.solution import error_result
+    from solving.result import error_result
     from pipelines.study.one_simulation import simulate
     t0 = time.perf_counter()
     attempts = []
@@ -216,7 +216,7 @@ def record_outcome(outcome: Outcome, cache: Path) -> str:
     means a whole result) or write its crash file; returns the classification. A result is
     written once: under WRITE_LOCK, and not if another run has written that key meanwhile
     (its pair stays whole; a reader that has its JSON never gets another run's series)."""
-    from pipelines.study.one_simulation import write_result
+    from pipelines.study.result_files import write_result
     kind = classify(outcome)
     key = outcome.key
     with file_lock(cache / WRITE_LOCK):

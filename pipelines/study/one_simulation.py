@@ -1,21 +1,16 @@
 """One simulation: the problem for a processed trial built (in this process's model of its
 structure), solved and written. The batch's workers run `simulate` (pipelines.study.batch.JOB_CODE:
 what this module imports is the code a cached result depends on, so it holds the simulation and
-nothing else); the command `python -m pipelines.simulate` is pipelines/simulate.py.
-
-`write_result` writes `<out>/<stem>.json` (scalars: status, Ipopt's message and iterations, cost
-terms and shares, timings) and, if it solved, `.csv` (the time series), each to a temporary name
-then renamed; a failed solve writes only its JSON (status "failed").
+nothing else); the command `python -m pipelines.simulate` is pipelines/simulate.py, and a
+result's files are written by pipelines.study.result_files.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from model.defaults import DEFAULT_SETTINGS, ModelSettings
 from model.ocp import build_model, set_fibres, set_trial
 from solving.solution import Result, solve
-from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from model.defaults import STUDY_MUSCLES
 from model.muscle_sets import MuscleSet
 from pipelines.processing.processed import ProcessedTrial, load_trial
@@ -112,11 +107,3 @@ def add_ankle_support(result: Result, m) -> None:
     tau, t = s["ankle_reserve_torque_nm"].to_numpy(), s["time_s"].to_numpy()
     net = s["ankle_muscle_torque_nm"].to_numpy() + tau
     result.terms["reserve_share"] = float(np.trapezoid(np.abs(tau), t) / np.trapezoid(np.abs(net), t))
-
-
-def write_result(result: Result, out: Path, stem: str, extra: dict | None = None) -> Path:
-    scalars = {**(extra or {}), **result.scalars()}
-    if result.ok:
-        write_atomic(out / f"{stem}.csv", lambda p: result.series.to_csv(p, index=False, float_format="%.10g"))
-    write_text_atomic(out / f"{stem}.json", json.dumps(scalars, indent=1, default=float) + "\n")
-    return out / f"{stem}.json"
