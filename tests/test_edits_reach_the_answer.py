@@ -131,3 +131,12 @@ def test_the_job_code_is_found_from_the_imports(module):
             "model/defaults.py", "model/curves.py", "model/data/muscle_paths.json", "solving/compiled_route.py",
             "reference_data/models/LaiUhlrich2022.osim"} <= rel
     assert not any(r.startswith("pipelines/figures/") or r.startswith("pipelines/report/") for r in rel)
+
+
+def test_the_results_cache_covers_how_a_result_is_written():
+    """A cached result is a result's files as `write_result` wrote them: an edit of that module
+    (or of the Result it writes) is a new key, like an edit of the problem."""
+    from pipelines.study.batch import JOB_CODE
+    from solving.provenance import PROJECT_ROOT, code_files
+    rel = {p.relative_to(PROJECT_ROOT).as_posix() for p in code_files(JOB_CODE)}
+    assert {"pipelines/study/result_files.py", "solving/result.py", "model/units.py"} <= rel

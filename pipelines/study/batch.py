@@ -33,8 +33,9 @@ from pipelines.runtime.machine import machine_description
 from pipelines.processing.processed import trial_meta, trial_metas
 
 #: the module whose `simulate` a job runs (it builds the problem, from the trial on, and solves
-#: it): what it imports, at any depth, is the code a result depends on
-JOB_CODE = ("pipelines.study.one_simulation",)
+#: it) and the one that writes its result's files: what they import, at any depth, is the code a
+#: cached result depends on
+JOB_CODE = ("pipelines.study.one_simulation", "pipelines.study.result_files")
 #: lock files in the cache folder (no leading dot: that marks temporary files). Every run holds
 #: RUN_LOCK shared; a run that can take it exclusively at its start is alone and may remove
 #: temporary files. WRITE_LOCK is held while one result is written.
