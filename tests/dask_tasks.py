@@ -23,6 +23,12 @@ def square_or_die(x: int, flag_dir: str) -> int:
     return x * x
 
 
+def touch(path: str) -> str:
+    """Makes the file `path`; returns it."""
+    Path(path).touch()
+    return path
+
+
 def run_job_noting_environment(job, processed, key):
     """pipelines.study.batch.run_job, with what the worker process saw recorded in the result's
     metadata: its process id and where `pipelines` was imported from."""

@@ -157,6 +157,22 @@ def test_dead_workers_and_errors_on_a_local_cluster(tmp_path):
 
 
 @pytest.mark.slow
+def test_the_next_task_runs_while_the_caller_records_an_outcome(tmp_path):
+    """A worker does not wait for this process: the next task is sent before the caller gets
+    the last one's outcome, so it runs while the caller records it (writes a result's files)."""
+    from dask_tasks import touch
+    first, second = tmp_path / "first", tmp_path / "second"
+    with DaskExecutor(workers=1) as ex:
+        outcomes = ex.run(touch, {"first": (str(first),), "second": (str(second),)})
+        assert next(outcomes).key == "first"
+        deadline = time.monotonic() + 60  # a bound against a hang only
+        while not second.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert second.exists()  # made while this caller still held the first outcome
+        assert [o.key for o in outcomes] == ["second"]
+
+
+@pytest.mark.slow
 def test_an_existing_cluster_retries_a_dead_worker_and_stays_up(cluster, tmp_path):
     from dask_tasks import square_or_die
     address, worker = cluster
