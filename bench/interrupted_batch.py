@@ -130,19 +130,21 @@ def interrupt_a_batch(processed: Path, cache: Path, marks: Path) -> Interrupted:
     first, second = JOBS[0][0], JOBS[1][0]
     try:
         deadline = time.monotonic() + READY_TIMEOUT_S
-        # one worker: the second job starts once the first one's outcome is recorded
-        while second not in _started(marks):
+        # one worker: the second job starts as the first ends, while the run records the first's
+        # outcome (the second holds on, so nothing else is cached meanwhile)
+        while second not in _started(marks) or not results(cache):
+            crashes = [f.read_text() for f in cache.glob("*.crash.txt")]
+            if crashes:
+                _kill(p, marks)
+                raise RuntimeError(f"the batch cached no result of {first}: {crashes}")
             if p.poll() is not None or time.monotonic() > deadline:
                 rc = p.poll()
                 _kill(p, marks)
                 out, err = p.communicate()
-                how = (f"ended (exit status {rc})" if rc is not None else
-                       f"had not started {second} {READY_TIMEOUT_S} s after it started")
-                raise RuntimeError(f"the batch {how} before its second solve was under way:\n{out}\n{err}")
+                how = (f"ended (exit status {rc})" if rc is not None else f"was still waiting {READY_TIMEOUT_S} s "
+                       f"after it started (started: {sorted(_started(marks))}, cached: {len(results(cache))})")
+                raise RuntimeError(f"the batch {how} before {first} was cached and {second} under way:\n{out}\n{err}")
             time.sleep(0.05)
-        if not results(cache):
-            raise RuntimeError(f"the batch cached no result of {first}: "
-                               f"{[f.read_text() for f in cache.glob('*.crash.txt')]}")
         cached_before = {f.name for f in results(cache)}
         t0 = time.monotonic()
         os.killpg(p.pid, signal.SIGINT)  # as Ctrl-C in a terminal: to the whole foreground group
