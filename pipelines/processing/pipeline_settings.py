@@ -221,3 +221,52 @@ EMG_BAND_HZ = (20.0, 450.0)
 EMG_ENVELOPE_HZ = 10.0
 #: order of both Butterworth designs, run forward and back (filtfilt): zero lag
 EMG_FILTER_ORDER = 4
+
+# --- Which EMG channels carry a muscle's signal (pipelines/processing/emg_checks.py) -----------
+# The file's EMG is at the amplifier's output, its gain not stated, so every check is a ratio of
+# the channel to itself; none is set from the lab's channels (their values: docs/modelling-choices.md).
+#: a channel that takes at most this many distinct values over the whole record is flat (a lead
+#: or cable off, an input shorted): a 16-bit converter has 65536 levels, and surface EMG at any
+#: usable gain spans hundreds of them (the lab's channels: 771 to 10002), while an unconnected
+#: input sits on the few levels of the converter's own noise; 16 levels are 4 bits of it
+EMG_FLAT_MAX_LEVELS = 16
+#: a sample within this fraction of the channel's range (minimum to maximum) of its maximum or
+#: minimum, held there for EMG_CLIP_MIN_HOLD_S or longer, is at a rail
+EMG_CLIP_TOLERANCE = 0.001
+#: ... for this long, s: a 50 or 60 Hz sinusoid stays within 0.1 % of its range of a peak for
+#: under 0.4 ms, and an EMG's own peaks (20-450 Hz) pass as fast, while a saturated amplifier holds
+#: the rail as long as its input lies beyond it
+EMG_CLIP_MIN_HOLD_S = 0.001
+#: a channel with more than this fraction of its samples at a rail is clipped: an EMG that stays
+#: inside the amplifier's range reaches its extremes in isolated samples (a Gaussian-like signal
+#: has a handful of its 50 000 within 0.1 % of its range of either extreme), while a saturated
+#: amplifier holds the rail through every burst; 1 % of the record is a substantial part of it
+EMG_CLIP_MAX_FRACTION = 0.01
+#: the mains frequencies (Hz) whose harmonics a hum puts into the band: 50 Hz grids and 60 Hz ones
+EMG_MAINS_HZ = (50.0, 60.0)
+#: the half width of each mains line, Hz, in a spectrum of 1 Hz resolution: a grid holds its
+#: frequency within a fraction of a hertz, and the Hann window spreads a line over two bins
+#: either side of it
+EMG_MAINS_LINE_HALF_WIDTH_HZ = 2.0
+#: Welch's segments for a channel's power spectrum, s (1 Hz resolution, Hann window)
+EMG_SPECTRUM_SEGMENT_S = 1.0
+#: a channel with more than this fraction of its power in the band (EMG_BAND_HZ) on the mains
+#: lines is mains hum: the lines cover about a tenth of the band (nine 5 Hz lines of 50 Hz in
+#: 430 Hz), so a broadband EMG puts about a tenth of its power there and a hum nearly all; more
+#: than half means interference, not a muscle, carries the band
+EMG_MAINS_MAX_FRACTION = 0.5
+#: the percentiles of a channel's envelope over the record that give its modulation, the ratio
+#: of its loud level to its quiet level
+EMG_MODULATION_PERCENTILES = (5.0, 95.0)
+#: a channel whose envelope's modulation stays below this (6 dB) and whose spectrum is white
+#: (EMG_NOISE_MIN_MEDIAN_HZ) is a noise floor: every muscle this pipeline compares bursts and
+#: rests once a crank cycle in pedalling (Hug & Dorel 2009, J Electromyogr Kinesiol 19:182,
+#: review the patterns), while stationary noise's envelope varies by its ripple only (about 1.5
+#: with these filters: tests/test_emg_checks.py)
+EMG_NOISE_MIN_MODULATION = 2.0
+#: ... and whose power spectrum's median frequency in the band lies above this, Hz: white noise
+#: in the 20-450 Hz band has its median at the band's middle, 235 Hz, while surface EMG's power
+#: lies mostly at 50-150 Hz (De Luca 2002, Surface electromyography: detection and recording,
+#: DelSys Inc.); 175 Hz lies between. So a muscle active throughout the cycle (unmodulated, but
+#: with EMG's spectrum) is not called noise
+EMG_NOISE_MIN_MEDIAN_HZ = 175.0
