@@ -130,3 +130,77 @@ def test_a_muscles_activation_is_its_units_weighted_by_f0():
     assert np.allclose(muscle_activation(series, units, "tibant_r"), [0.3, 0.4])
     assert muscle_activation(series, units, "soleus_r") is None
     assert flexes(units, "gasmed_r") == "plantarflexion" and flexes(units, "tibant_r") == "dorsiflexion"
+
+
+# --- the electromechanical delay -------------------------------------------------------------------
+
+CADENCE_RPM = 70.0
+PERIOD_S = 60.0 / CADENCE_RPM
+
+
+def _bump(angle: np.ndarray, centre: float, half: float = 60.0) -> np.ndarray:
+    d = (angle - centre + 180.0) % 360.0 - 180.0
+    return 0.1 + np.where(np.abs(d) < half, 0.5 * (1 + np.cos(np.pi * d / half)), 0.0)
+
+
+def test_the_delay_shifts_the_envelope_later_by_its_crank_angle():
+    """An envelope that leads the prediction by exactly the delay's crank angle at 70 rpm (50 ms:
+    21 deg, written here as the burst's centre, not by the code's shift): with no delay the
+    prediction is late by those 21 deg; with the delay, lag 0 and r ~ 1."""
+    from pipelines.study.emg_comparison import EMG_DELAY_S, compare_curves, delayed
+    u = np.linspace(0.0, 1.0, 201)
+    angle = 360.0 * u
+    lead_deg = 360.0 * EMG_DELAY_S / PERIOD_S
+    assert lead_deg == pytest.approx(21.0)
+    s = np.linspace(0.0, 1.0, 51)
+    prediction = _bump(360.0 * s, 140.0)
+    envelope = _bump(angle, 140.0 - lead_deg)
+    plain = compare_curves(u, angle, s, prediction, envelope, envelope)
+    assert abs(plain["lag_deg"] - lead_deg) <= 1.8 and plain["r_mean"] < 0.97  # one EMG step: 1.8 deg
+    shifted = delayed(envelope, EMG_DELAY_S / PERIOD_S)
+    after = compare_curves(u, angle, s, prediction, shifted, shifted)
+    assert abs(after["lag_deg"]) <= 1.8 and after["r_mean"] > 0.999
+    assert abs(after["emg_mean_peak_deg"] - 140.0) <= 1.8
+    # circular: a burst that crosses top dead centre comes out whole on the other side
+    wrapped = delayed(_bump(angle, 350.0), 30.0 / 360.0)
+    assert np.allclose(wrapped[:-1], _bump(angle, 20.0)[:-1], atol=1e-3) and wrapped[0] == wrapped[-1]
+    assert delayed(envelope, 0.0) is not None and np.array_equal(delayed(envelope, 0.0), envelope)
+
+
+def test_the_comparison_table_has_each_measure_with_and_without_the_delay(tmp_path):
+    """A constructed processed trial (70 rpm) whose soleus envelope leads its one simulation's
+    predicted soleus activation by the delay, and whose TA channel the processing left out: four
+    rows, SOL's activation and excitation at 0 and 50 ms; with no delay the prediction is 21 deg
+    late, with it on time; TA is not compared although the model has tibant_r."""
+    import json
+    import pandas as pd
+    from pipelines.study.emg_comparison import EMG_DELAY_S, emg_comparison
+    folder = tmp_path / "S01"
+    (folder / "emg").mkdir(parents=True)
+    u = np.linspace(0.0, 1.0, 201)
+    lead_deg = 360.0 * EMG_DELAY_S / PERIOD_S
+    env = _bump(360.0 * u, 140.0 - lead_deg)
+    pd.DataFrame({"cycle_fraction": u, "time_s": u * PERIOD_S, "crank_angle_rad": 2 * np.pi * u,
+                  "SOL_cycle": env, "SOL_mean": env, "SOL_sd": 0.0 * u}).to_csv(folder / "emg" / "S01_t.csv", index=False)
+    pd.DataFrame({"time_s": u * PERIOD_S}).to_csv(folder / "S01_t.csv", index=False)
+    meta = {"subject": "S01", "emg": {"file": "emg/S01_t.csv", "muscles": {"SOL": "soleus_r", "TA": "tibant_r"},
+                                      "left_out": {"TA": {"muscle": "tibant_r", "reasons": ["noise floor"]}},
+                                      "cycles": 5, "simulated_cycle": 0}}
+    (folder / "S01_t.json").write_text(json.dumps(meta))
+    s = np.linspace(0.0, 1.0, 51)
+    a = _bump(360.0 * s, 140.0)
+    pd.DataFrame({"time_s": s * PERIOD_S, "sol_activation": a, "sol_excitation": a,
+                  "df_activation": a, "df_excitation": a}).to_csv(tmp_path / "series.csv", index=False)
+    sims = pd.DataFrame([{"sim_id": "x", "trial": "S01_t", "status": "optimal", "muscles": "m",
+                          "fibres": "mixed", "cost": "act"}])
+    units = [{"unit": "sol", "muscle": "soleus_r", "slot": "pf1", "F0_n": 1.0},
+             {"unit": "df", "muscle": "tibant_r", "slot": None, "F0_n": 1.0}]
+    table = emg_comparison(sims, {"x": {"series_file": str(tmp_path / "series.csv"), "muscle_units": units}}, tmp_path)
+    assert len(table) == 4 and set(table.channel) == {"SOL"}
+    assert sorted(zip(table.signal, table.delay_ms)) == [("activation", 0.0), ("activation", 50.0),
+                                                          ("excitation", 0.0), ("excitation", 50.0)]
+    plain, late = table[table.delay_ms == 0].iloc[0], table[table.delay_ms == 50].iloc[0]
+    assert late.delay_deg == pytest.approx(lead_deg) and plain.delay_deg == 0.0
+    assert abs(plain.lag_deg - lead_deg) <= 1.8 and abs(late.lag_deg) <= 1.8
+    assert late.r_mean > 0.999 > plain.r_mean
+    assert plain.predicted_peak_deg == late.predicted_peak_deg  # the prediction itself is not moved

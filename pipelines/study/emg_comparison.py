@@ -20,7 +20,20 @@ says nothing of the muscle's absolute activation). Measures, all over the simula
   circular cross-correlation with the mean envelope (Hug & Dorel 2009 review its use for pedalling).
 A muscle the optimum leaves unused (peak under ACTIVE_FLOOR) is marked `used` False: its measures
 are kept in the table, and the report and figure say it is unused instead of comparing its shape.
-Nothing here is fitted to the EMG: no constant of the model or of this comparison is tuned to it.
+A channel the processing found to carry no muscle's signal (pipelines.processing.emg_checks: the
+trial's metadata lists it under the EMG's `left_out`) is not compared at all.
+
+The electromechanical delay. Surface EMG leads the force it causes by a delay of tens of
+milliseconds (EMG_DELAY_S), of which the model's first-order activation dynamics (time constants
+25-45 ms) hold only a part: with its rigid tendon the model's force follows its activation at
+once. So every measure is given twice (`delay_ms`): with no delay, and with the measured envelope
+shifted later by the cited delay, circularly over the cycle, in crank degrees from the simulated
+cycle's duration (`delay_deg`), so that it stands where the force it causes would. The delay
+enters the comparison, not the model: the model is the study's, and its activation dynamics are
+its own account of the time from excitation to force, which a delay added to it would count
+twice over. For the excitations, whose activation dynamics still lie between them and the force,
+the shift over-corrects by about those dynamics' lag. The delay is the literature's; nothing is
+fitted to this cyclist's EMG: no constant of the model or of this comparison is tuned to it.
 """
 from __future__ import annotations
 
@@ -43,6 +56,14 @@ ACTIVE_FLOOR = 0.01
 #: an envelope whose mean never falls below this fraction of its peak is reported as active
 #: throughout the cycle: its burst's onset, offset and lag are then weakly defined
 TONIC_FLOOR = 0.5
+#: the electromechanical delay, s, from the surface EMG to the force it causes: Cavanagh & Komi
+#: (1979, Eur J Appl Physiol 42:159) measured about 50 ms in voluntary elbow flexions (mean values
+#: of 50-56 ms over their contraction types); other muscles and methods give values from some
+#: tens to about a hundred milliseconds (Hug & Dorel 2009, J Electromyogr Kinesiol 19:182, discuss
+#: it for pedalling), so the value is a round, typical one, not a measurement on this cyclist
+EMG_DELAY_S = 0.050
+#: the delays every measure is given for, s: none (the EMG as recorded) and the cited one
+DELAYS_S = (0.0, EMG_DELAY_S)
 #: the EMG comparison's table (paper/results/emg_comparison.csv)
 COMPARISON_FILE = "emg_comparison.csv"
 
@@ -97,21 +118,57 @@ def circular_lag(x: np.ndarray, y: np.ndarray, step_deg: float) -> float:
     return float((k if k <= len(x) // 2 else k - len(x)) * step_deg)
 
 
+def delayed(x: np.ndarray, fraction: float) -> np.ndarray:
+    """A cycle's curve `x` (equal steps, first and last points the same instant) shifted later by
+    `fraction` of the cycle, circularly (linear interpolation); `x` itself for no shift."""
+    x = np.asarray(x, float)
+    if fraction == 0:
+        return x
+    n = len(x) - 1
+    u = np.arange(n + 1) / n
+    y = np.interp((u[:-1] - fraction) % 1.0, u, np.append(x[:-1], x[0]))
+    return np.append(y, y[0])
+
+
+def compared_channels(emg: dict) -> dict[str, str]:
+    """A trial's EMG channels that are compared (channel -> the model's muscle): those its
+    metadata maps to a muscle, without any the processing left out."""
+    return {c: m for c, m in emg.get("muscles", {}).items() if c not in emg.get("left_out", {})}
+
+
 def _measures(prefix: str, angle: np.ndarray, x: np.ndarray) -> dict:
     return {f"{prefix}_{k}": v for k, v in burst(angle, x).items()}
 
 
-def emg_comparison(sims: pd.DataFrame, rows: dict[str, dict], processed: Path) -> pd.DataFrame:
-    """One row per (trial with EMG, optimal simulation, channel whose muscle it models, signal:
-    activation or excitation); empty when no processed trial has EMG."""
+def compare_curves(u: np.ndarray, angle: np.ndarray, s: np.ndarray, a: np.ndarray,
+                   cycle: np.ndarray, mean: np.ndarray) -> dict:
+    """The measures of a prediction `a` at the simulation's cycle fractions `s` against an
+    envelope's simulated cycle `cycle` and mean `mean` at the EMG's cycle fractions `u` (crank
+    angle `angle`, deg)."""
+    measured = {"cycle": np.interp(s, u, cycle), "mean": np.interp(s, u, mean)}
+    pred = np.interp(u, s, a)  # at the EMG's instants, for timing and lag
+    step = 360.0 * (u[1] - u[0])
+    return {"r_cycle": float(np.corrcoef(a, measured["cycle"])[0, 1]),
+            "r_mean": float(np.corrcoef(a, measured["mean"])[0, 1]),
+            "lag_deg": circular_lag(pred[:-1], mean[:-1], step),
+            **_measures("predicted", angle, pred), **_measures("emg_cycle", angle, cycle),
+            **_measures("emg_mean", angle, mean)}
+
+
+def emg_comparison(sims: pd.DataFrame, rows: dict[str, dict], processed: Path,
+                   delays_s: tuple[float, ...] = DELAYS_S) -> pd.DataFrame:
+    """One row per (trial with EMG, optimal simulation, compared channel whose muscle it models,
+    signal: activation or excitation, delay: each of `delays_s`); empty when no processed trial
+    has EMG."""
     out = []
     for csv, meta in trial_metas(processed):
         emg = meta.get("emg")
-        if not emg:
+        if not emg or not emg.get("file") or not compared_channels(emg):
             continue
         table = pd.read_csv(csv.parent / emg["file"])
         u = table.cycle_fraction.to_numpy()
         angle = np.degrees(table.crank_angle_rad.to_numpy())
+        period = float(table.time_s.iloc[-1])  # the simulated cycle's duration
         for _, sim in sims[(sims.trial == csv.stem) & (sims.status == "optimal")].iterrows():
             row = rows.get(sim.sim_id)
             if row is None or not row.get("series_file"):
@@ -119,23 +176,18 @@ def emg_comparison(sims: pd.DataFrame, rows: dict[str, dict], processed: Path) -
             series = pd.read_csv(row["series_file"])
             t = series.time_s.to_numpy()
             s = t / t[-1]
-            for (channel, muscle), signal in ((cm, sg) for cm in emg["muscles"].items() for sg in SIGNALS):
+            for (channel, muscle), signal in ((cm, sg) for cm in compared_channels(emg).items() for sg in SIGNALS):
                 a = muscle_activation(series, row.get("muscle_units", []), muscle, signal)
                 if a is None:
                     continue
-                measured = {k: np.interp(s, u, table[f"{channel}_{k}"].to_numpy()) for k in ("cycle", "mean")}
-                pred = np.interp(u, s, a)  # at the EMG's instants, for timing and lag
-                step = 360.0 * (u[1] - u[0])
-                out.append({"trial": csv.stem, "cyclist": meta["subject"], "sim_id": sim.sim_id,
-                            "muscles": sim.muscles, "fibres": sim.fibres, "cost": sim.cost,
-                            "channel": channel, "muscle": muscle, "signal": signal,
-                            "flexes": flexes(row.get("muscle_units", []), muscle),
-                            "peak": float(a.max()), "mean": float(a.mean()), "used": bool(a.max() >= ACTIVE_FLOOR),
-                            "r_cycle": float(np.corrcoef(a, measured["cycle"])[0, 1]),
-                            "r_mean": float(np.corrcoef(a, measured["mean"])[0, 1]),
-                            "lag_deg": circular_lag(pred[:-1], table[f"{channel}_mean"].to_numpy()[:-1], step),
-                            **_measures("predicted", angle, pred),
-                            **_measures("emg_cycle", angle, table[f"{channel}_cycle"].to_numpy()),
-                            **_measures("emg_mean", angle, table[f"{channel}_mean"].to_numpy()),
-                            "emg_cycles": emg["cycles"]})
+                for delay in delays_s:
+                    shift = delay / period
+                    out.append({"trial": csv.stem, "cyclist": meta["subject"], "sim_id": sim.sim_id,
+                                "muscles": sim.muscles, "fibres": sim.fibres, "cost": sim.cost,
+                                "channel": channel, "muscle": muscle, "signal": signal,
+                                "flexes": flexes(row.get("muscle_units", []), muscle),
+                                "peak": float(a.max()), "mean": float(a.mean()), "used": bool(a.max() >= ACTIVE_FLOOR),
+                                **compare_curves(u, angle, s, a, delayed(table[f"{channel}_cycle"].to_numpy(), shift),
+                                                 delayed(table[f"{channel}_mean"].to_numpy(), shift)),
+                                "emg_cycles": emg["cycles"], "delay_ms": 1000.0 * delay, "delay_deg": 360.0 * shift})
     return pd.DataFrame(out)
