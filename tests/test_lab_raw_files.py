@@ -117,20 +117,65 @@ def test_the_real_trial_is_processed_as_the_lab_wrote_it(real):
 
 
 def test_the_emg_envelopes_over_the_trial_cycles(real):
-    """Each of the seven channels over the trial's whole cycles: the mean's peak is 1 (normalised
-    within the trial), the simulated cycle is one of them, and the soleus's main burst is in the
-    downstroke (the alignment puts the muscles where pedalling puts them)."""
+    """Each channel that carries a muscle's signal over the trial's whole cycles: the mean's peak
+    is 1 (normalised within the trial), the simulated cycle is one of them, and the soleus's main
+    burst is in the downstroke (the alignment puts the muscles where pedalling puts them). TA is
+    left out as a noise floor (tests/test_emg_checks.py says why), named in a warning with the
+    file, and has no envelope."""
     import pandas as pd
     from pipelines.study.emg_comparison import burst
-    out, meta, _ = real
+    out, meta, report = real
     emg = meta["emg"]
     table = pd.read_csv(out / "S01" / emg["file"])
-    assert set(emg["muscles"]) == {"GMax", "RF", "VL", "BF", "TA", "SOL", "GasM"}
+    assert set(emg["muscles"]) == {"GMax", "RF", "VL", "BF", "SOL", "GasM"}
+    assert set(emg["left_out"]) == {"TA"} and emg["left_out"]["TA"]["reasons"] == ["noise floor"]
+    assert set(emg["checks"]) == {*emg["muscles"], "TA"} and not any(c.startswith("TA_") for c in table)
+    warned = [w for w in report.warnings if "EMG channel TA" in w]
+    assert len(warned) == 1 and "subject01_standing_10_70.smr.gz" in warned[0] and warned[0] in meta["warnings"]
     for ch in emg["muscles"]:
         assert np.isclose(table[f"{ch}_mean"].max(), 1.0) and (table[f"{ch}_sd"] >= 0).all()
     assert 0 <= emg["simulated_cycle"] < emg["cycles"] >= 5
     b = burst(np.degrees(table.crank_angle_rad), table.SOL_mean)
     assert 45 < b["peak_deg"] < 150, b
+
+
+def _spoil_emg(folder: Path, channel: str, spoil) -> None:
+    """The Spike2 copy's `channel`, its 16-bit samples replaced in place by `spoil(samples)` (the
+    data blocks found by neo's raw reader)."""
+    from neo.rawio.spike2rawio import Spike2RawIO
+    smr = folder / "subject01_standing_10_70.smr.gz"
+    plain = folder / "plain.smr"
+    plain.write_bytes(gzip.decompress(smr.read_bytes()))
+    io = Spike2RawIO(filename=str(plain))
+    io.parse_header()
+    k = next(i for i, c in enumerate(io._channel_infos) if c.get("title") == channel)
+    blocks = io._all_data_blocks[k][["pos", "size"]].tolist()
+    del io
+    data = bytearray(plain.read_bytes())
+    plain.unlink()
+    raw = np.concatenate([np.frombuffer(bytes(data[p:p + 2 * n]), "<i2") for p, n in blocks])
+    new, at = np.asarray(spoil(raw)).astype("<i2"), 0
+    for p, n in blocks:
+        data[p:p + 2 * n] = new[at:at + n].tobytes()
+        at += n
+    smr.write_bytes(gzip.compress(bytes(data)))
+
+
+def test_a_clipped_emg_channel_is_left_out_with_a_warning(tmp_path):
+    """The Spike2 copy's soleus channel through rails at its 40th and 60th percentiles: the trial
+    is processed, SOL left out as clipped (the warning names the file, the channel and a lower
+    gain), no envelope of it, the other channels as before."""
+    folder = _copy(tmp_path)
+    _spoil_emg(folder, "SOL", lambda v: np.clip(v, *np.percentile(v, [40, 60]).round()))
+    report, meta = _process(folder, tmp_path / "out")
+    assert meta is not None, report.failed
+    emg = meta["emg"]
+    assert set(emg["left_out"]) == {"SOL", "TA"} and emg["left_out"]["SOL"]["reasons"] == ["clipped"]
+    assert emg["checks"]["SOL"]["clipped_fraction"] > 0.2
+    assert set(emg["muscles"]) == {"GMax", "RF", "VL", "BF", "GasM"}
+    warned = " ".join(w for w in report.warnings if "EMG channel SOL" in w)
+    assert "subject01_standing_10_70.smr.gz: EMG channel SOL (on soleus_r)" in warned
+    assert "clipped" in warned and "lower gain" in warned
 
 
 def test_the_alignment_on_a_copy_shifted_by_a_known_offset(real, tmp_path):

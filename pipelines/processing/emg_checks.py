@@ -142,3 +142,14 @@ def left_out_warning(path: str, channel: str, muscle: str, check: ChannelCheck) 
     """The warning naming the file and channel, why it is left out, and what to do."""
     return (f"{path}: EMG channel {channel} (on {muscle}) carries no muscle's signal, so it is left out "
             f"of the comparison with the model: {why_left_out(check)}")
+
+
+def screen_channels(emg: dict, muscles: dict[str, str], path: str) -> tuple[dict, dict, dict]:
+    """Each of a trial's EMG channels (`emg`: name -> Spike2Channel; `muscles`: name -> the model's
+    muscle it is on) checked: (the channels that carry a muscle's signal, {channel left out:
+    its muscle, reasons, why and warning}, {channel: its check values}) for the trial's metadata."""
+    checks = {c: check_emg_channel(ch.values, ch.rate) for c, ch in emg.items()}
+    left_out = {c: {"muscle": muscles[c], "reasons": list(k.reasons), "why": why_left_out(k),
+                    "warning": left_out_warning(path, c, muscles[c], k)} for c, k in checks.items() if not k.ok}
+    kept = {c: ch for c, ch in emg.items() if c not in left_out}
+    return kept, left_out, {c: k.as_dict() for c, k in checks.items()}

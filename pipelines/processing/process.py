@@ -350,6 +350,9 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
                                           cyclist_findings + per_trial[label] + checks.overridden[n_overridden:]]}
             if label in cranks:
                 meta |= _ergometer_outputs(out, name, tk, bounds, cranks[label], ergometers[label])
+                left_out = [c["warning"] for c in meta.get("emg", {}).get("left_out", {}).values()]
+                report.warnings += left_out
+                meta["warnings"] = warnings + left_out
             meta = add_ankle_checks(meta, grid, out / f"{name}.csv")
             if truth and (truth / sid / f"{name}.csv").is_file():
                 report.validation.append(_validate_against_truth(truth, sid, label, tk, bounds))
@@ -397,9 +400,12 @@ def _with_crank_spindle(rec, trial, subject, ms: MarkerSet, static):
 
 def _ergometer_outputs(out: Path, name: str, tk, bounds, crank, erg) -> dict:
     """The ergometer route's entries of a trial's metadata, and its EMG envelopes over the trial's
-    whole cycles (emg/<name>.csv beside the grid, pipelines.processing.emg.cycle_envelopes)."""
+    whole cycles (emg/<name>.csv beside the grid, pipelines.processing.emg.cycle_envelopes) of
+    the channels that carry a muscle's signal; the others, and why, under "emg"'s "left_out"
+    (every channel's check values under "checks")."""
     from scipy.interpolate import CubicSpline
     from pipelines.processing.emg import cycle_envelopes
+    from pipelines.processing.emg_checks import screen_channels
     from pipelines.processing.trial import whole_cycle_bounds
     # what reading the files noted (the route's own note is crank.summary(), in numbers)
     reading = [n for n in crank.recording.notes if n not in crank.notes] + list(erg.notes)
@@ -414,15 +420,20 @@ def _ergometer_outputs(out: Path, name: str, tk, bounds, crank, erg) -> dict:
     table = pd.DataFrame(cols)
     write_atomic(out / "crank" / f"{name}.csv", lambda p: table.to_csv(p, index=False, float_format="%.6g"))
     if erg.emg:
-        cycles = whole_cycle_bounds(tk.crank_angle, tk.time)
-        chosen = int(np.argmin([abs(a - bounds[0]) for a, _ in cycles]))
-        table, scale = cycle_envelopes(erg.emg, crank.fit.offset_s, cycles, chosen,
-                                       CubicSpline(tk.time, tk.crank_angle))
-        write_atomic(out / "emg" / f"{name}.csv", lambda p: table.to_csv(p, index=False, float_format="%.6g"))
-        meta["emg"] = {"file": f"emg/{name}.csv", "muscles": dict(erg.muscles), "normalisation_v": scale,
-                       "cycles": len(cycles), "simulated_cycle": chosen,
-                       "normalisation": "each channel divided by the peak of its mean envelope over "
-                                        "the trial's whole cycles"}
+        # a channel that carries no muscle's signal is left out, and says why (emg_checks)
+        kept, left_out, checks = screen_channels(erg.emg, erg.muscles, erg.path)
+        meta["emg"] = {"muscles": {c: m for c, m in erg.muscles.items() if c in kept},
+                       "left_out": left_out, "checks": checks}
+        if kept:
+            cycles = whole_cycle_bounds(tk.crank_angle, tk.time)
+            chosen = int(np.argmin([abs(a - bounds[0]) for a, _ in cycles]))
+            table, scale = cycle_envelopes(kept, crank.fit.offset_s, cycles, chosen,
+                                           CubicSpline(tk.time, tk.crank_angle))
+            write_atomic(out / "emg" / f"{name}.csv", lambda p: table.to_csv(p, index=False, float_format="%.6g"))
+            meta["emg"] |= {"file": f"emg/{name}.csv", "normalisation_v": scale,
+                            "cycles": len(cycles), "simulated_cycle": chosen,
+                            "normalisation": "each channel divided by the peak of its mean envelope over "
+                                             "the trial's whole cycles"}
     return meta
 
 
