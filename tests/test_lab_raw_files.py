@@ -266,3 +266,39 @@ def test_swapped_force_channels_are_refused(tmp_path):
     folder = _with_subject(tmp_path, _channels(tangential="R.Rad", radial="R.Tan"))
     why = _refused(folder, tmp_path / "out")
     assert "the crank the forces follow is ambiguous" in why and "the right way round" in why
+
+
+def test_the_report_and_figure_skip_the_left_out_channel_and_show_both_delays(real, tmp_path):
+    """The real processed trial against a constructed simulation (no solve) that models the
+    soleus, the medial gastrocnemius and tibialis anterior: TA is not compared although the model
+    has its muscle; the report names it, why it is left out and every channel's check values, and
+    gives every compared measure at 0 and 50 ms; the figure draws the delayed envelopes and names
+    TA in its title's data."""
+    import pandas as pd
+    from pipelines.figures.emg import emg_figure
+    from pipelines.report.emg_section import emg_section
+    from pipelines.study.emg_comparison import emg_comparison
+    out, meta, _ = real
+    s = np.linspace(0.0, 1.0, 51)
+    burst = 0.05 + 0.5 * (1 + np.cos(2 * np.pi * (s - 0.3)))
+    cols = {"time_s": s * meta["duration_s"]}
+    units = []
+    for unit, muscle, slot in (("sol1", "soleus_r", "pf1"), ("sol2", "soleus_r", "pf2"),
+                               ("gm1", "gasmed_r", "pf1"), ("gm2", "gasmed_r", "pf2"), ("df", "tibant_r", None)):
+        cols[f"{unit}_activation"] = cols[f"{unit}_excitation"] = burst
+        units.append({"unit": unit, "muscle": muscle, "slot": slot, "F0_n": 1000.0})
+    pd.DataFrame(cols).to_csv(tmp_path / "series.csv", index=False)
+    sims = pd.DataFrame([{"sim_id": "s1", "trial": TRIAL, "status": "optimal", "muscles": "triceps-surae",
+                          "fibres": "slow-fast", "cost": "meta"}])
+    rows = {"s1": {"series_file": str(tmp_path / "series.csv"), "muscle_units": units}}
+    table = emg_comparison(sims, rows, out)
+    assert set(table.channel) == {"SOL", "GasM"} and sorted(set(table.delay_ms)) == [0.0, 50.0]
+    text = "\n".join(emg_section(table, out, tmp_path))
+    assert "TA (on tibant_r) is left out of the comparison: a noise floor" in text
+    assert sum(line.startswith(f"| {c} | ") for line in text.splitlines() for c in meta["emg"]["checks"]) >= 7
+    delay_rows = [line for line in text.splitlines() if line.startswith(("| SOL | triceps-surae", "| GasM | triceps-surae"))]
+    assert sorted(line.split(" | ")[4] for line in delay_rows) == ["0", "0", "50", "50"]
+    paths = emg_figure(TRIAL, table, sims, rows, out, tmp_path / "figures")
+    data = pd.read_csv([p for p in paths if p.suffix == ".csv"][0])
+    assert {"EMG SOL mean, 50 ms later", "EMG GasM mean, 50 ms later"} <= set(data.curve)
+    assert not any("TA" in c for c in data.curve)

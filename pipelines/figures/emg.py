@@ -4,9 +4,10 @@ foot markers (`crank_fit_<trial>.png`) (the comparison itself: pipelines.study.e
 section: pipelines.report.emg_section).
 
 Top row, one panel per channel whose muscle a simulation models: the EMG envelope over the crank
-cycle (the mean of the trial's whole cycles with its s.d., and the simulated cycle), and each
-simulation's F0-weighted activation of that muscle, every curve divided by its own peak. Bottom
-row: the other channels' envelopes, for context.
+cycle (the mean of the trial's whole cycles with its s.d., the simulated cycle, and the mean
+shifted later by the electromechanical delay), and each simulation's F0-weighted activation of
+that muscle, every curve divided by its own peak. Bottom row: the other channels' envelopes, for
+context. Channels left out as carrying no muscle's signal are named in the title, not drawn.
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from pipelines.processing.processed import trial_meta
-from pipelines.study.emg_comparison import muscle_activation
+from pipelines.study.emg_comparison import EMG_DELAY_S, compared_channels, delayed, muscle_activation
 
 #: line colour per (muscle set, cost); line style per fibre combination
 SET_COST_COLOURS = {("study", "meta"): "C3", ("study", "act"): "C1",
@@ -45,8 +46,12 @@ def emg_figure(trial: str, comparison: pd.DataFrame, sims: pd.DataFrame, rows: d
     emg = meta["emg"]
     table = pd.read_csv(Path(processed) / trial.split("_")[0] / emg["file"])
     x = np.degrees(table.crank_angle_rad.to_numpy())
-    compared = [c for c in emg["muscles"] if c in set(comparison.channel)]
-    context = [c for c in emg["muscles"] if c not in compared]
+    channels = compared_channels(emg)
+    compared = [c for c in channels if c in set(comparison.channel)]
+    context = [c for c in channels if c not in compared]
+    if "delay_ms" in comparison:
+        comparison = comparison[comparison.delay_ms == 0]  # one curve per simulation
+    shift = EMG_DELAY_S / float(table.time_s.iloc[-1])
     cols = max(len(compared), len(context), 1)
     fig, axes = plt.subplots(2, cols, figsize=(4.2 * cols, 7.2), squeeze=False, sharex=True)
     data = []
@@ -62,7 +67,12 @@ def emg_figure(trial: str, comparison: pd.DataFrame, sims: pd.DataFrame, rows: d
     for c, channel in enumerate(compared):
         ax = axes[0, c]
         envelope(ax, channel)
-        muscle = emg["muscles"][channel]
+        later = delayed(table[f"{channel}_mean"].to_numpy(), shift)
+        ax.plot(x, later, color="0.35", lw=1.2, ls="--",
+                label=f"the EMG mean {1000 * EMG_DELAY_S:.0f} ms later (electromechanical delay)")
+        data.append(pd.DataFrame({"trial": trial, "curve": f"EMG {channel} mean, {1000 * EMG_DELAY_S:.0f} ms later",
+                                  "crank_angle_deg": x, "value": later, "sd": np.nan}))
+        muscle = channels[channel]
         mine = comparison[(comparison.channel == channel) & (comparison.signal == "activation")]
         for sim_id, used in zip(mine.sim_id, mine.used):
             r = sims[sims.sim_id == sim_id].iloc[0]
@@ -82,7 +92,7 @@ def emg_figure(trial: str, comparison: pd.DataFrame, sims: pd.DataFrame, rows: d
         ax.set_ylabel("each curve / its peak")
     for c, channel in enumerate(context):
         envelope(axes[1, c], channel)
-        axes[1, c].set_title(f"{channel} ({emg['muscles'][channel]}, not in the model)", fontsize=9, loc="left")
+        axes[1, c].set_title(f"{channel} ({channels[channel]}, not in the model)", fontsize=9, loc="left")
     handles = {}
     for ax in axes.flat:
         if not ax.has_data():
@@ -97,10 +107,12 @@ def emg_figure(trial: str, comparison: pd.DataFrame, sims: pd.DataFrame, rows: d
                bbox_to_anchor=(0.995, 0.9))
     for ax in axes[1]:
         ax.set_xlabel("crank angle (deg; 0 = top dead centre)")
+    left_out = "; ".join(f"{c} ({', '.join(v['reasons'])})" for c, v in emg.get("left_out", {}).items())
     fig.suptitle(f"{trial}: measured EMG envelopes and the predicted activations over the crank cycle "
                  "(each divided by its own peak; nothing fitted to the EMG)\nline colour: muscle set and "
-                 "cost; solid: slow-fast, dashed: mixed-mixed", fontsize=9)
-    fig.tight_layout(rect=(0, 0, 1 - 0.8 / cols if len(compared) >= cols else 1, 0.94))
+                 "cost; solid: slow-fast, dashed: mixed-mixed" + (
+                     f"\nleft out, carrying no muscle's signal: {left_out}" if left_out else ""), fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1 - 0.8 / cols if len(compared) >= cols else 1, 0.92 if left_out else 0.94))
     return save_figure(fig, pd.concat(data, ignore_index=True), out_dir, f"emg_{trial}")
 
 

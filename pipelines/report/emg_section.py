@@ -1,6 +1,8 @@
 """The report's section "The measured EMG against the predicted activations": for each trial with
-EMG, how its recordings were read and aligned (the checks' values beside their bounds), and the
-comparison of pipelines.study.emg_comparison, stated as the numbers fall."""
+EMG, how its recordings were read and aligned (the checks' values beside their bounds), each EMG
+channel's checks and those left out with why, and the comparison of
+pipelines.study.emg_comparison, stated as the numbers fall, with no delay and with the
+electromechanical delay."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,7 +12,8 @@ import pandas as pd
 
 from pipelines.processing import pipeline_settings as ps
 from pipelines.processing.processed import load_trial
-from pipelines.study.emg_comparison import ACTIVE_FLOOR, BURST_THRESHOLD, TONIC_FLOOR
+from pipelines.study.emg_comparison import (ACTIVE_FLOOR, BURST_THRESHOLD, EMG_DELAY_S, TONIC_FLOOR,
+                                            compared_channels)
 
 COSTS = {"meta": "min-metabolic-activation", "act": "min-activation"}
 
@@ -73,7 +76,7 @@ def _timing_lines(trial, emg: dict, table: pd.DataFrame, envelopes: pd.DataFrame
     def when(d: float) -> str:
         return f"{abs(d):.0f} deg ({1000 * period * abs(d) / 360:.0f} ms) {'before' if d > 0 else 'after'}"
 
-    for channel in emg["muscles"]:
+    for channel in compared_channels(emg):
         mine = rows[rows.channel == channel]
         if not len(mine):
             continue
@@ -94,6 +97,47 @@ def _timing_lines(trial, emg: dict, table: pd.DataFrame, envelopes: pd.DataFrame
     return out
 
 
+def _check_lines(emg: dict) -> list[str]:
+    """Every channel's check values (pipelines.processing.emg_checks), and those left out, why."""
+    checks = emg.get("checks", {})
+    if not checks:
+        return []
+
+    def num(x: float, fmt: str) -> str:
+        return "-" if x is None or not np.isfinite(x) else format(x, fmt)
+    L = ["", "Each channel checked before it is compared (flat, clipped, mains hum, noise floor; "
+         "bounds in pipelines/processing/pipeline_settings.py):", "",
+         "| channel | distinct values | held at its extremes (%) | band power on mains lines (%) | "
+         "envelope loud / quiet | median frequency (Hz) | verdict |", "|---" * 7 + "|"]
+    for c, k in checks.items():
+        L.append(f"| {c} | {k['levels']} | {num(100 * k['clipped_fraction'], '.2f')} | "
+                 f"{num(100 * k['mains_fraction'], '.0f')} | {num(k['modulation'], '.2f')} | "
+                 f"{num(k['median_hz'], '.0f')} | {', '.join(k['reasons']) or 'compared'} |")
+    L.append("")
+    for c, v in emg.get("left_out", {}).items():
+        L.append(f"- {c} (on {v['muscle']}) is left out of the comparison: {v.get('why', ', '.join(v['reasons']))}.")
+    return L
+
+
+def _delay_lines(table: pd.DataFrame) -> list[str]:
+    """Every measure of the used activations with no delay and with the cited one."""
+    rows = table[(table.signal == "activation") & table.used].sort_values(
+        ["channel", "muscles", "cost", "fibres", "delay_ms"], kind="stable")
+    if not len(rows) or rows.delay_ms.nunique() < 2:
+        return []
+    deg = rows[rows.delay_ms > 0].delay_deg.iloc[0]
+    L = ["", f"With the electromechanical delay: the envelopes shifted {1000 * EMG_DELAY_S:.0f} ms later "
+         f"({deg:.0f} deg of crank here), so that they stand where the force they cause would (the "
+         "delay from the literature, pipelines/study/emg_comparison.py; nothing fitted to this EMG):", "",
+         "| channel | set | cost | fibres | delay (ms) | onset / peak / offset, EMG mean (deg) | "
+         "r (mean) | r (cycle) | lag (deg) |", "|---" * 9 + "|"]
+    for r in rows.itertuples():
+        L.append(f"| {r.channel} | {r.muscles} | {r.cost} | {r.fibres} | {r.delay_ms:.0f} | "
+                 f"{_deg(r.emg_mean_onset_deg)} / {_deg(r.emg_mean_peak_deg)} / {_deg(r.emg_mean_offset_deg)} | "
+                 f"{r.r_mean:.2f} | {r.r_cycle:.2f} | {r.lag_deg:+.0f} |")
+    return L
+
+
 def emg_section(emg_table: pd.DataFrame, processed: Path, out: Path) -> list[str]:
     """The section (empty when no trial has EMG)."""
     if emg_table is None or not len(emg_table):
@@ -109,17 +153,23 @@ def emg_section(emg_table: pd.DataFrame, processed: Path, out: Path) -> list[str
          f"absolute activation. A burst is where a curve lies above {100 * BURST_THRESHOLD:.0f} % of its range "
          "(onset and offset: the longest such run); r: Pearson's correlation at the simulation's nodes "
          "(with the mean envelope, and with the simulated cycle's); lag: the shift of the prediction "
-         "(positive: late) that correlates best with the mean envelope. No constant of the model or the "
-         "comparison is tuned to the EMG.", ""]
+         "(positive: late) that correlates best with the mean envelope. A channel that carries no muscle's "
+         "signal (flat, clipped, mains hum or a noise floor) is left out. Every measure is given as "
+         f"recorded and with the envelope {1000 * EMG_DELAY_S:.0f} ms later, the electromechanical delay "
+         "from EMG to force that the model's activation dynamics hold only part of. No constant of the "
+         "model or the comparison is tuned to the EMG.", ""]
     for trial_name in sorted(set(emg_table.trial)):
         trial = load_trial(Path(processed) / trial_name.split("_")[0] / f"{trial_name}.csv")
-        meta, table = trial.meta, emg_table[emg_table.trial == trial_name]
+        meta, both = trial.meta, emg_table[emg_table.trial == trial_name]
+        table = both[both.delay_ms == 0] if "delay_ms" in both else both  # as recorded, no delay
         emg = meta["emg"]
         L += [f"### {trial_name}", ""]
         if "crank_from_angle" in meta:
             L += _route_lines(meta)
-        L.append(f"- EMG of {len(emg['muscles'])} muscles ({', '.join(f'{c}: {m}' for c, m in emg['muscles'].items())}) "
+        channels = compared_channels(emg)
+        L.append(f"- EMG of {len(channels)} muscles ({', '.join(f'{c}: {m}' for c, m in channels.items())}) "
                  f"over {emg['cycles']} whole cycles; the simulation tracks cycle {emg['simulated_cycle']}.")
+        L += _check_lines(emg)
         crank_figure = out / "figures" / f"crank_fit_{trial_name}.png"
         if crank_figure.is_file():
             L += ["", f"![The crank fit against the foot markers, {trial_name}](figures/{crank_figure.name})", ""]
@@ -151,6 +201,7 @@ def emg_section(emg_table: pd.DataFrame, processed: Path, out: Path) -> list[str
             return (text + f", the prediction {'late' if g.lag_deg.median() > 0 else 'early'} by "
                     f"{abs(g.lag_deg).min():.0f} to {abs(g.lag_deg).max():.0f} deg")
         L += ["", "In short: " + "; ".join(summary(ch, g) for ch, g in act.groupby("channel", sort=False)) + "."]
+        L += _delay_lines(both)
         figure = out / "figures" / f"emg_{trial_name}.png"
         if figure.is_file():
             L += ["", f"![EMG against the predictions, {trial_name}](figures/{figure.name})"]
