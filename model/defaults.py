@@ -172,7 +172,27 @@ TRICEPS_SURAE = MuscleSet("triceps-surae", (
     description="gasmed_r, gaslat_r and soleus_r, each as two fibre-type units, tibant_r",
     # the scaling rule with these muscles, as for STUDY_MUSCLES: 0.09875341 / 0.4065177
     s_meta=0.242925)
-MUSCLE_SETS: dict[str, MuscleSet] = {s.name: s for s in (STUDY_MUSCLES, TRICEPS_SURAE)}
+#: Fibre type of each knee muscle of LEG_MUSCLES, one unit each (not split: the study's question
+#: is asked of the plantarflexors). Human vastus lateralis, rectus femoris and the hamstrings hold
+#: about 35-65 % type I fibres at autopsy (Johnson, Polgar, Weightman & Appleton 1973, J Neurol
+#: Sci 18:111), neither a slow nor a fast muscle: the mixed type, as the dorsiflexor's.
+KNEE_MUSCLE_FIBRE = MIXED
+#: The knee's muscles of the reference model beside the triceps surae and tibant_r, so that the
+#: knee can be driven by muscles (ModelSettings.knee "muscles"): the three vasti, rectus femoris
+#: (hip and knee) and the hamstrings' four heads (three of them cross the hip), each one unit of
+#: KNEE_MUSCLE_FIBRE; the plantarflexors split as in TRICEPS_SURAE. Gracilis, sartorius and
+#: tensor fasciae latae (4 % of the knee muscles' F0) are left out.
+LEG_MUSCLES = MuscleSet("leg", (
+    *TRICEPS_SURAE.muscles,
+    *(Muscle(name, label=name.removesuffix("_r"), shares=(), fibre=KNEE_MUSCLE_FIBRE.name)
+      for name in ("vasmed_r", "vasint_r", "vaslat_r", "recfem_r", "bflh_r", "bfsh_r", "semimem_r",
+                   "semiten_r"))),
+    description="the triceps surae (each as two fibre-type units), tibant_r, the vasti, rectus "
+                "femoris and the hamstrings (one mixed unit each)",
+    # the scaling rule with these muscles and the knee driven by them, as for STUDY_MUSCLES:
+    # 0.1295648 / 1.114222
+    s_meta=0.116283)
+MUSCLE_SETS: dict[str, MuscleSet] = {s.name: s for s in (STUDY_MUSCLES, TRICEPS_SURAE, LEG_MUSCLES)}
 
 
 def muscle_set(name_or_file: str | Path) -> MuscleSet:
@@ -245,14 +265,28 @@ RIGID_TENDON = Tendon()
 COMPLIANT_TENDON = Tendon("compliant")
 
 
+# --- The knee (study 2.2: an ideal actuator; its Discussion: no synergists or antagonists) -----
+#: What drives the knee: "actuator" (the study's: an ideal torque at no cost, so the knee asks
+#: nothing of a muscle) or "muscles" (the muscle set's knee muscles, the ideal actuator kept as a
+#: reserve penalised as the ankle's: DEFAULT_RESERVE; model.ocp.add_knee_reserve).
+KNEE_SUPPORTS = ("actuator", "muscles")
+#: Pelvis tilt, rad (OpenSim's pelvis_tilt: the hip joint's flexion is the thigh's angle from
+#: vertical minus it), of a cyclist whose recording has no pelvis: the mean over the steady cycles
+#: of the one seated cyclist measured with one (reference_data/wilkinson-seated-sprint:
+#: -6.19 deg, -8.7 to -2.9 deg over the cycles). Enters only the paths of muscles that cross the
+#: hip (model.muscle_paths).
+SEATED_PELVIS_TILT = math.radians(-6.19)
+
+
 # --- Everything a simulation's model is made of, carried by every job -----------------------
 @dataclass(frozen=True)
 class ModelSettings:
     """The modelling constants one simulation uses that a study may vary: the cost constants
     (eq. 2.2-2.4), the curve shapes, the peak efficiencies (slow, fast; dimensionless) that
     calibrate the fibre-type metabolic scaling (model.metabolics.calibrate_metabolic_scaling),
-    the muscle set (model.muscle_sets; MUSCLE_SETS) and the tendon (Tendon: rigid as the study,
-    or compliant).
+    the muscle set (model.muscle_sets; MUSCLE_SETS), the tendon (Tendon: rigid as the study,
+    or compliant) and what drives the knee (KNEE_SUPPORTS: the study's ideal actuator, or its
+    muscles with the actuator as a penalised reserve).
     Hashable and serialisable (dataclasses.asdict): the batch's cache key and the compiled
     route's structure key both include it."""
 
@@ -262,6 +296,11 @@ class ModelSettings:
     peak_efficiency_fast: float = PEAK_EFFICIENCY_FAST
     muscles: MuscleSet = STUDY_MUSCLES
     tendon: Tendon = RIGID_TENDON
+    knee: str = "actuator"
+
+    def __post_init__(self):
+        if self.knee not in KNEE_SUPPORTS:
+            raise ValueError(f"knee {self.knee!r} is not one of {', '.join(KNEE_SUPPORTS)}")
 
     def resolved(self) -> "ModelSettings":
         """These settings with s_meta given: the cost constants' own, else the muscle set's
@@ -287,9 +326,11 @@ TRICEPS_SURAE_F0 = sum(reference_unit(m.name).F0 for m in TRICEPS_SURAE.split_mu
 
 
 @dataclass(frozen=True)
-class AnkleReserve:
-    """An ideal torque actuator at the ankle, as OpenSim's CMC and Moco reserve actuators: the
-    cost adds weight x (1/T) int (tau_res / optimal_torque)^2 dt to J.
+class ReserveActuator:
+    """An ideal torque actuator at a joint, as OpenSim's CMC and Moco reserve actuators: the
+    cost adds weight x (1/T) int (tau_res / optimal_torque)^2 dt to J. The ankle's reserve (an
+    ankle support) and, with the knee driven by its muscles, the knee's ideal actuator
+    (KNEE_SUPPORTS) are penalised alike.
 
     optimal_torque : N m. Its marginal cost, 2 tau_res / optimal_torque^2 per N m and second,
         exceeds that of a fully active plantarflexor (2 / its torque capacity, 35-200 N m over a
@@ -306,4 +347,4 @@ class AnkleReserve:
     weight: float = 1.0
 
 
-DEFAULT_ANKLE_RESERVE = AnkleReserve()
+DEFAULT_RESERVE = ReserveActuator()

@@ -199,6 +199,16 @@ def load_muscle_set(path: Path) -> MuscleSet:
     return s
 
 
+def drives_the_knee(s: MuscleSet) -> bool:
+    """Whether the set has a muscle that acts at the knee alone or with the hip (not at the
+    ankle: the vasti, rectus femoris, the hamstrings), so that it can drive the knee without its
+    ideal actuator (model.defaults.KNEE_SUPPORTS); the gastrocnemii alone cannot extend it."""
+    from model.muscle_paths import load_paths
+    paths = load_paths()
+    return any("knee_flexion" in paths[m.name].coordinates and "ankle_dorsiflexion" not in paths[m.name].coordinates
+               for m in s.muscles if m.name in paths)
+
+
 def check_available(s: MuscleSet) -> None:
     """Raise MuscleSetError unless every muscle of the set is in the reference model and has a
     fitted path (model.muscle_paths)."""

@@ -2,7 +2,7 @@
 
 One problem per processed trial, fibre combination and cost:
 
-    min  J = s_phy J_phy + s_track J_track                                         (eq. 2.2)
+    min  J = s_phy J_phy + s_track J_track  (+ the reserves' penalties)            (eq. 2.2)
     s.t. dq/dt = u,   M(q) du/dt = f(q, u, tau, thigh motion, pedal force)    (skeleton)
          da_i/dt = activation_rate(e_i, a_i)                               (activation)
          tau_knee = tau_actuator + sum_i r_knee,i F_i,   tau_ankle = sum_i r_ankle,i F_i
@@ -13,7 +13,9 @@ Variables, per node t of the ContinuousSet (50 forward finite-difference interva
 states q[j, t], u[j, t] for j in (knee, ankle) (rad, rad/s) and a[i, t] for the muscle set's
 units i (model.muscle_sets; the study's: pf1, pf2, df; the triceps surae's: gasmed_pf1, ...,
 soleus_pf2, df); controls e[i, t] (excitations) and tau_act[t] (N m, the knee's ideal
-actuator). With a compliant tendon (ModelSettings.tendon) each muscle p adds the state f_T[p, t]
+actuator; with the knee driven by its muscles, ModelSettings.knee, a penalised reserve:
+`add_knee_reserve`). The paths of muscles that cross the hip read its prescribed flexion q_hip[t]
+and rate u_hip[t] (`add_hip_joint`). With a compliant tendon (ModelSettings.tendon) each muscle p adds the state f_T[p, t]
 (its tendon's force over F0_p) and its rate df_T[p, t] (1/s), a control. The hip's 6 d.o.f. are
 prescribed from inverse kinematics and the pedal's force is applied as measured; both enter the skeleton through its inputs (model.skeleton). Nothing is
 scaled: every variable is in SI units of order one (activations, rad, rad/s) except tau_act,
@@ -36,11 +38,12 @@ import pyomo.environ as pyo
 from model.activation import activation_rate
 from model.curves import tendon_length_from_force, tendon_length_rate
 from model.declaration import snapshot, structure_spec
-from model.defaults import (ANKLE_SUPPORTS, DEFAULT_ANKLE_RESERVE, DEFAULT_SETTINGS,
-                            FIBRE_COMBINATIONS, TRICEPS_SURAE_F0,
-                            AnkleReserve, CostConstants, CurveParameters, ModelSettings, Tendon)
+from model.defaults import (ANKLE_SUPPORTS, DEFAULT_RESERVE, DEFAULT_SETTINGS,
+                            FIBRE_COMBINATIONS, SEATED_PELVIS_TILT, TRICEPS_SURAE_F0,
+                            ReserveActuator, CostConstants, CurveParameters, ModelSettings, Tendon)
 from model.fibres import FibreType
 from model.force import tendon_force
+from model.leg import COORDINATES
 from model.metabolics import metabolic_rate, scaling_for
 from model.muscle_paths import load_paths
 from model.muscle_sets import MuscleSetError, check_available
@@ -215,8 +218,10 @@ def add_muscles(m: pyo.ConcreteModel, curves: CurveParameters) -> None:
     m.PJ = pyo.Set(dimen=2, initialize=[(p, j) for p in sorted(paths) for j in JOINTS
                                         if COORD_OF[j] in paths[p].coordinates])
 
+    add_hip_joint(m)
+
     def angles(t):
-        return {COORD_OF[j]: m.q[j, t] for j in JOINTS}
+        return {**{COORD_OF[j]: m.q[j, t] for j in JOINTS}, HIP_COORD: m.q_hip[t]}
 
     m.L = pyo.Var(m.PATHS, m.t, initialize=0.4)
     m.r = pyo.Var(m.PJ, m.t, initialize=0.03)
@@ -225,7 +230,8 @@ def add_muscles(m: pyo.ConcreteModel, curves: CurveParameters) -> None:
                                        m.r[p, j, t] == paths[p].moment_arm(COORD_OF[j], angles(t)))
     m.l_mt = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: m.L[unit[i].path, t])
     m.v_mt = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: -sum(
-        m.r[unit[i].path, j, t] * m.u[j, t] for j in JOINTS if (unit[i].path, j) in m.PJ))
+        m.r[unit[i].path, j, t] * m.u[j, t] for j in JOINTS if (unit[i].path, j) in m.PJ)
+        - hip_lengthening(m, paths[unit[i].path], angles(t), t))
     if m.tendon.compliant:
         add_tendon_kinematics(m, m.tendon)
 
@@ -252,6 +258,56 @@ def add_muscles(m: pyo.ConcreteModel, curves: CurveParameters) -> None:
     report(m, m.v_f, "fibre_velocity_m_s")
     report(m, m.E_dot, "metabolic_rate_w")
     report(m, m.tau_mus, "muscle_torque_nm")
+
+
+#: the paths' name of the hip joint's flexion (OpenSim's hip_flexion_r: the thigh relative to the
+#: pelvis; model.muscle_paths), beside the leg's knee and ankle coordinates
+HIP_COORD = "hip_joint_flexion"
+
+
+def add_hip_joint(m: pyo.ConcreteModel) -> None:
+    """The hip joint's flexion q_hip[t] (rad) and rate u_hip[t] (rad/s), prescribed: mutable
+    Params that `set_trial` fills from the thigh's recorded flexion less the pelvis's tilt
+    (`hip_joint_angles`). Only the paths of muscles that cross the hip read them."""
+    m.q_hip = pyo.Param(m.t, initialize=0.0, mutable=True, doc="hip joint flexion, rad")
+    m.u_hip = pyo.Param(m.t, initialize=0.0, mutable=True, doc="hip joint flexion rate, rad/s")
+
+
+def hip_lengthening(m: pyo.ConcreteModel, path, angles: dict, t: float):
+    """r_hip(q) u_hip (m/s), which a path's lengthening velocity loses to the prescribed hip
+    motion (v = -sum_j r_j u_j); 0 for a path that does not cross the hip (no term is written)."""
+    if HIP_COORD not in path.coordinates:
+        return 0.0
+    return path.moment_arm(HIP_COORD, angles) * m.u_hip[t]
+
+
+def hip_joint_angles(q: np.ndarray, qd: np.ndarray, pelvis_tilt, pelvis_tilt_rate=0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The hip joint's flexion (rad) and its rate (rad/s) at each node from the leg's coordinates
+    (model.leg: hip_flexion is the thigh's about the ground's z) and the pelvis's tilt (rad,
+    OpenSim's pelvis_tilt; one value or one per node) and its rate (rad/s): thigh flexion =
+    pelvis tilt + hip flexion, as in OpenSim's sagittal plane."""
+    k = COORDINATES.index("hip_flexion")
+    return q[:, k] - pelvis_tilt, qd[:, k] - pelvis_tilt_rate
+
+
+def trial_pelvis_tilt(trial) -> tuple:
+    """A processed trial's pelvis tilt (rad) and its rate (rad/s): per node where its recording
+    measured the pelvis (the grid's pelvis_tilt_rad: pipelines.processing.pelvis), else its
+    metadata's one value (pelvis_tilt_rad: the OpenSim route's), else SEATED_PELVIS_TILT."""
+    g = trial.grid
+    if "pelvis_tilt_rad" in g:
+        return g["pelvis_tilt_rad"].to_numpy(), g["pelvis_tilt_dot_rad_s"].to_numpy()
+    return trial.meta.get("pelvis_tilt_rad", SEATED_PELVIS_TILT), 0.0
+
+
+def add_knee_reserve(m: pyo.ConcreteModel, reserve: ReserveActuator = DEFAULT_RESERVE) -> None:
+    """With the knee driven by its muscles (ModelSettings.knee "muscles"), the knee's ideal
+    actuator tau_act is a reserve penalised as the ankle's (`add_ankle_reserve`):
+    J_knee_reserve = weight (1/T) int (tau_act / optimal_torque)^2 dt (trapezoid), added to J;
+    the study's ideal actuator costs nothing, and its model has no such term (`build_model`)."""
+    w = {t: m.h * (0.5 if t in (m.nodes[0], m.nodes[-1]) else 1.0) for t in m.nodes}
+    m.J_knee_reserve = pyo.Expression(expr=reserve.weight * sum(
+        w[t] * (m.tau_act[t] / reserve.optimal_torque) ** 2 for t in m.nodes) / m.T)
 
 
 def add_activation_dynamics(m: pyo.ConcreteModel, curves: CurveParameters) -> None:
@@ -419,7 +475,7 @@ def set_cost_constants(m: pyo.ConcreteModel, c: CostConstants) -> None:
     m.settings = replace(m.settings, cost_constants=c)
 
 
-def add_ankle_reserve(m: pyo.ConcreteModel, reserve: AnkleReserve = DEFAULT_ANKLE_RESERVE) -> None:
+def add_ankle_reserve(m: pyo.ConcreteModel, reserve: ReserveActuator = DEFAULT_RESERVE) -> None:
     """An ideal ankle torque tau_res[t] (N m) added to the muscles' in the skeleton dynamics (call
     before add_skeleton_dynamics), penalised like OpenSim's CMC/Moco reserves:
     J_reserve = weight (1/T) int (tau_res / optimal_torque)^2 dt (trapezoid), added to J. A
@@ -502,6 +558,7 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     m.plantarflexor_F0 = TRICEPS_SURAE_F0 if ankle_support == "strength" else None
     m.muscles = settings.muscles
     m.tendon = settings.tendon
+    m.knee = settings.knee
     check_available(m.muscles)
     m.units = problem_units(add_fibre_params(m, fibre_list), m.mtu_scale, m.plantarflexor_F0, m.muscles)
     set_fibres(m, fibre_list)
@@ -511,13 +568,16 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     if m.tendon.compliant:
         add_tendon_equilibrium(m)
     add_activation_dynamics(m, curves)
-    add_ankle_reserve(m, DEFAULT_ANKLE_RESERVE)
+    add_ankle_reserve(m, DEFAULT_RESERVE)
+    if m.knee == "muscles":
+        add_knee_reserve(m, DEFAULT_RESERVE)
     add_skeleton_dynamics(m)
     add_tracking(m)
     add_cost_integrals(m)
     add_last_controls(m)
     m.J_phy = pyo.Expression(expr=cost_fn(m))
-    m.J = pyo.Objective(expr=m.s_phy * m.J_phy + m.s_track * m.J_track + m.J_reserve)
+    J = m.s_phy * m.J_phy + m.s_track * m.J_track + m.J_reserve
+    m.J = pyo.Objective(expr=J + m.J_knee_reserve if m.knee == "muscles" else J)
     set_ankle_support(m, ankle_support)
     t_model = time.perf_counter()
     m.structure_timings = {"declare_and_discretise_s": t_disc - t0, "equations_and_costs_s": t_model - t_disc}
@@ -547,6 +607,10 @@ def set_trial(m: pyo.ConcreteModel, trial, subject_model, seed: int = 0) -> None
     m.mass.set_value(mass)
     m.dx.set_value(dx)
     m.meta_norm.set_value(mass * dx if dx > 0 else mass)
+    q_hip, u_hip = hip_joint_angles(q, qd, *trial_pelvis_tilt(trial))
+    for k, t in enumerate(m.nodes):
+        m.q_hip[t].set_value(float(q_hip[k]))
+        m.u_hip[t].set_value(float(u_hip[k]))
     inputs = thigh_inputs(q, qd, qdd, subject_model.leg, F)
     for k, t in enumerate(m.nodes):
         for c in m.INPUTS:
@@ -608,7 +672,7 @@ def random_initial_guess(m: pyo.ConcreteModel, seed: int) -> None:
         m.tau_act[t].set_value(float(20.0 * rng.standard_normal()), skip_validation=True)
     # path variables start consistent with the guessed angles (numpy, the paths at this scale)
     scale = pyo.value(m.mtu_scale)
-    angles = {COORD_OF[j]: qs[j] for j in JOINTS}
+    angles = {**{COORD_OF[j]: qs[j] for j in JOINTS}, HIP_COORD: np.array([pyo.value(m.q_hip[t]) for t in m.nodes])}
     for p in m.PATHS:
         path = load_paths()[p].scaled(scale)
         L = path.length(angles)

@@ -121,11 +121,13 @@ def test_the_defaults_are_the_studys_constants_and_each_named_set_declares_the_r
     written with). Fails after an edit that changes a set's reference terms (a curve, an
     efficiency, the muscles, the lab): declare the rule's new value (the report names it)."""
     from model.defaults import MUSCLE_SETS, REFERENCE_SIMULATION
+    from model.muscle_sets import drives_the_knee
     from pipelines.study.one_simulation import simulate
     processed = virtual_lab[0] / "processed"
     cyclist, condition, fibres = REFERENCE_SIMULATION
     for muscles in MUSCLE_SETS.values():
-        settings = replace(DEFAULT_SETTINGS, muscles=muscles)
+        # a set of knee muscles is run with the knee driven by them (pipelines.study.run.other_muscle_sets)
+        settings = replace(DEFAULT_SETTINGS, muscles=muscles, knee="muscles" if drives_the_knee(muscles) else "actuator")
         ref = simulate(processed, f"{cyclist}_{condition}", fibres, "act", 0, settings=settings)
         assert ref.ok, ref.message
         rule, _ = equal_terms_scaling(ref.terms["meta_term"], ref.terms["act_term"], DEFAULT_COST_CONSTANTS.s_act)

@@ -35,7 +35,8 @@ import pytest
 from model.activation import activation_rate
 from dataclasses import replace
 
-from model.defaults import COMPLIANT_TENDON, DEFAULT_SETTINGS, FAST, GASMED, MIXED, SLOW, TIBANT, TRICEPS_SURAE
+from model.defaults import (COMPLIANT_TENDON, DEFAULT_SETTINGS, FAST, GASMED, LEG_MUSCLES, MIXED, SLOW, TIBANT,
+                            TRICEPS_SURAE)
 from model.muscle_tendon_unit import MuscleTendonUnit
 from model.force import tendon_force
 from model.metabolics import metabolic_rate, normalised_metabolic_rate
@@ -58,11 +59,30 @@ EXPECTED_UNITS = {
         **{f"{m}_pf2": (f"{m}_r", FAST, 0.5) for m in ("gasmed", "gaslat", "soleus")},
         "df": ("tibant_r", MIXED, 1.0)},
 }
+#: the leg's knee muscles: one mixed unit each, beside the triceps surae split as above
+KNEE_MUSCLES = ("vasmed_r", "vasint_r", "vaslat_r", "recfem_r", "bflh_r", "bfsh_r", "semimem_r", "semiten_r")
+EXPECTED_UNITS["leg", "slow-fast"] = {**EXPECTED_UNITS["triceps-surae", "slow-fast"],
+                                     **{m.removesuffix("_r"): (m, MIXED, 1.0) for m in KNEE_MUSCLES}}
 #: the reference model's architecture (LaiUhlrich2022.osim, as OpenSim 4.6 reads it)
 ARCHITECTURE = {"gasmed_r": GASMED, "tibant_r": TIBANT,
                 "gaslat_r": MuscleTendonUnit("gaslat_r", F0=1575.0590163934401, l0=0.069, l_ts=0.374, alpha0=0.21022682),
                 "soleus_r": MuscleTendonUnit("soleus_r", F0=6194.8426229508204, l0=0.044000000006492297,
-                                             l_ts=0.28135, alpha0=0.38142888)}
+                                             l_ts=0.28135, alpha0=0.38142888),
+                "vasmed_r": MuscleTendonUnit("vasmed_r", F0=2747.82295081966, l0=0.11, l_ts=0.208, alpha0=0.42222253),
+                "vasint_r": MuscleTendonUnit("vasint_r", F0=1697.36065573771, l0=0.117, l_ts=0.205, alpha0=0.06309973),
+                "vaslat_r": MuscleTendonUnit("vaslat_r", F0=5148.76721311476, l0=0.117, l_ts=0.221, alpha0=0.25286729),
+                "recfem_r": MuscleTendonUnit("recfem_r", F0=2191.74098360656, l0=0.07589948570776486, l_ts=0.4504,
+                                             alpha0=0.2170149),
+                "bflh_r": MuscleTendonUnit("bflh_r", F0=1313.18360655738, l0=0.09760050029329186, l_ts=0.3325,
+                                           alpha0=0.17591823),
+                "bfsh_r": MuscleTendonUnit("bfsh_r", F0=557.11475409836, l0=0.11030072513105804,
+                                           l_ts=0.10581791424960163, alpha0=0.26422317),
+                "semimem_r": MuscleTendonUnit("semimem_r", F0=2200.9868852459, l0=0.086, l_ts=0.335, alpha0=0.25456146),
+                "semiten_r": MuscleTendonUnit("semiten_r", F0=591.295081967214, l0=0.19300118447397843,
+                                              l_ts=0.24720046213967523, alpha0=0.241295)}
+#: rad: the pelvis's tilt of a recording without a pelvis (the measured seated sprint's mean,
+#: -6.19 deg): the hip joint's flexion is the thigh's less it
+PELVIS_TILT = np.radians(-6.19)
 COORD = {"knee": "knee_flexion", "ankle": "ankle_dorsiflexion"}
 #: (trial, fibre combination, cost, muscle set): a fast pedalling cycle (fibre speeds near the
 #: slow V0's reach), a slow heavy one, the isometric ramp, and the fast cycle with the whole
@@ -72,8 +92,12 @@ CASES = [("C01_140rpm_13Nm", "slow-fast", "meta", "study"), ("C02_60rpm_44Nm", "
          ("C01_140rpm_13Nm", "slow-fast", "meta", "triceps-surae"),
          # a compliant tendon (full suite only: two structures more to compile)
          pytest.param(("C01_140rpm_13Nm", "slow-fast", "meta", "study-compliant"), marks=pytest.mark.slow),
-         pytest.param(("C01_isometric", "slow-fast", "act", "triceps-surae-compliant"), marks=pytest.mark.slow)]
-SETS = {"study": DEFAULT_SETTINGS, "triceps-surae": replace(DEFAULT_SETTINGS, muscles=TRICEPS_SURAE)}
+         pytest.param(("C01_isometric", "slow-fast", "act", "triceps-surae-compliant"), marks=pytest.mark.slow),
+         # the knee driven by its muscles: the vasti, rectus femoris and hamstrings, three of
+         # them across the prescribed hip (full suite only: a structure more to compile)
+         pytest.param(("C02_60rpm_44Nm", "slow-fast", "act", "leg"), marks=pytest.mark.slow)]
+SETS = {"study": DEFAULT_SETTINGS, "triceps-surae": replace(DEFAULT_SETTINGS, muscles=TRICEPS_SURAE),
+        "leg": replace(DEFAULT_SETTINGS, muscles=LEG_MUSCLES, knee="muscles")}
 SETS |= {f"{k}-compliant": replace(v, tendon=COMPLIANT_TENDON) for k, v in list(SETS.items())}
 
 
@@ -98,6 +122,9 @@ class Solved:
         scale = self.trial.meta["mtu_scale"]
         self.q = {c: s[f"{j}_angle_rad"].to_numpy() for j, c in COORD.items()}
         self.qdot = {c: s[f"{j}_velocity_rad_s"].to_numpy() for j, c in COORD.items()}
+        # the prescribed hip joint: the recorded thigh's flexion less the pelvis's tilt
+        self.q["hip_joint_flexion"] = self.trial.grid["hip_flexion_rad"].to_numpy() - PELVIS_TILT
+        self.qdot["hip_joint_flexion"] = self.trial.grid["hip_flexion_dot_rad_s"].to_numpy()
         self.units = {}
         self.compliant = muscles.endswith("-compliant")
         muscles = muscles.removesuffix("-compliant")

@@ -36,6 +36,8 @@ def ankle_capacity(trial: ProcessedTrial, fibres: str | tuple, plantarflexor_F0:
     units = problem_units(fibre_list, scale, plantarflexor_F0, muscles)
     pf, df = np.zeros(len(g)), np.zeros(len(g))
     for u in units:
+        if "ankle_dorsiflexion" not in load_paths()[u.path].coordinates:
+            continue  # gives no ankle torque (a knee muscle of the leg's set)
         path = load_paths()[u.path].scaled(scale)
         l_mt, v_mt = path.length(q), path.lengthening_velocity(q, qd)
         r = path.moment_arm("ankle_dorsiflexion", q)

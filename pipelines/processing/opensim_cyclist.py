@@ -31,7 +31,8 @@ def trial_meta(subject: Subject, trial, route, index: int, bounds, measured: dic
             "crank_length_m": float(tk.circle.radius),
             "pedal_distance_m": 2 * np.pi * float(tk.circle.radius),
             "model_mass_kg": model.mass, "mtu_scale": model.mtu_scale,
-            "model_file": f"{subject.id}_model.json", "opensim_route": route.info}
+            "model_file": f"{subject.id}_model.json", "opensim_route": route.info,
+            **({"pelvis_tilt_rad": route.info["pelvis_tilt_rad"]} if "pelvis_tilt_rad" in route.info else {})}
 
 
 def process_opensim_subject(subject: Subject, out: Path, nodes: int = pipeline_settings.NODES,

@@ -414,7 +414,10 @@ def process_opensim_trial(subject: Subject, trial: Trial, checks: Checks | None 
     scale = factors["gasmed_r"]
     from model.muscle_paths import load_paths
     paths = load_paths()
-    angles = {"knee_flexion": q[sel, 6], "ankle_dorsiflexion": q[sel, 7]}
+    # the hip joint's flexion as recorded (the paths of muscles across the hip read it), and the
+    # pelvis tilt that gives it from the thigh's flexion in ground, on average over the steady part
+    hip_joint = coords.get("hip_flexion_r", np.full(len(t), np.nan))
+    angles = {"knee_flexion": q[sel, 6], "ankle_dorsiflexion": q[sel, 7], "hip_joint_flexion": hip_joint[sel]}
     path_diff = {m: float(np.sqrt(np.mean((paths[m].scaled(scale).length(angles) - pg["lengths"][m][sel]) ** 2)))
                  for m in mv if m in paths}
     sm = SubjectModel(subject=subject.id, mass=anth["mass_kg"], leg=leg, markers={}, weights={},
@@ -430,6 +433,7 @@ def process_opensim_trial(subject: Subject, trial: Trial, checks: Checks | None 
             "mtu_scale_by_muscle": factors,
             "muscle_names_in_model": {m: v["name_in_model"] for m, v in mv.items()},
             "path_rmse_vs_scaled_model_m": path_diff, **spread,
+            **({"pelvis_tilt_rad": float(np.mean(q[sel, 3] - hip_joint[sel]))} if np.isfinite(hip_joint).all() else {}),
             "subtalar_range_deg": _range_deg(coords, "subtalar_angle_r", sel),
             "mtp_range_deg": _range_deg(coords, "mtp_angle_r", sel)}
     return RouteResult(model=sm, tk=tk, steady=steady, steady_cycles=len(cycles),

@@ -202,7 +202,7 @@ LABEL_TOLERANCE = 0.10
 SHOULDER_HEIGHT_FRACTION = 0.818
 SHOULDER_MARKERS = ("racr", "lacr")
 #: what a trial whose ankle demand exceeds the muscles' capacity gets on the OpenSim route:
-#: "reserve" (an ideal, penalised ankle torque, model.defaults.AnkleReserve), "strength" (the
+#: "reserve" (an ideal, penalised ankle torque, model.defaults.ReserveActuator), "strength" (the
 #: whole triceps surae's F0, model.defaults.TRICEPS_SURAE_F0), "auto" (strength where that
 #: capacity suffices, else the reserve) or "none" (as the study: the dynamics then cannot be met).
 #: The study's own (virtual) trials always run with "none".

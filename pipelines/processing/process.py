@@ -26,6 +26,7 @@ import pandas as pd
 
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.processing.outputs import Report, add_ankle_checks, write_trial
+from pipelines.processing.pelvis import pelvis_columns
 from pipelines.recordings.markersets import MarkerSet, load_marker_set
 from pipelines.processing import plausibility
 from pipelines.processing import pipeline_settings
@@ -329,6 +330,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
             t0 = report.timed("IK + ID", t0)
             index, bounds = choose_cycle(tk, rec.path)
             grid = grid_table(tk, model, bounds, nodes)
+            grid = grid.assign(**pelvis_columns(static, cleaned.get(label, rec), ms, bounds[0] + grid.time_s.to_numpy()))
             c = trial.condition
             # measured, and checked against the label (the right pedal's torque twice over: the
             # conditions are whole-crank torques, the lab records one pedal)

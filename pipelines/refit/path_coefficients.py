@@ -1,8 +1,8 @@
-"""Fit the plantarflexor and dorsiflexor paths of the reference model with polynomials.
+"""Fit the paths of the reference model's leg muscles with polynomials.
 
 `python -m pipelines.refit.path_coefficients [--model ...osim] [--out model/data/muscle_paths.json]`
 needs OpenSim (`pip install -e .[opensim]`). It samples each muscle's length with OpenSim over
-a grid of knee and ankle angles, and its moment arms as -d length / d angle by central differences
+a grid of the angles each crosses (hip flexion, knee, ankle), and its moment arms as -d length / d angle by central differences
 of OpenSim's lengths; fits a polynomial to lengths and moment arms together (with one hinge term
 at the angle where a path leaves a wrap object: `HINGES`); takes the lowest total degree whose
 largest error on a finer check grid is below `TARGET_ERROR_M`; and writes the coefficients with
@@ -31,12 +31,25 @@ REFERENCE_MODEL = reference_model()
 #: muscle -> (OpenSim coordinates it crosses, our coordinate names)
 KNEE_ANKLE = (("knee_angle_r", "ankle_angle_r"), ("knee_flexion", "ankle_dorsiflexion"))
 ANKLE = (("ankle_angle_r",), ("ankle_dorsiflexion",))
-#: every muscle of the named muscle sets (model.defaults.MUSCLE_SETS)
-MUSCLES = {"gasmed_r": KNEE_ANKLE, "gaslat_r": KNEE_ANKLE, "soleus_r": ANKLE, "tibant_r": ANKLE}
+KNEE = (("knee_angle_r",), ("knee_flexion",))
+#: the hip first: the knee, whose coupled patella follows on the last coordinate set, comes last.
+#: Hip adduction and rotation are held at zero (the model prescribes only the hip's flexion to
+#: the paths: model.muscle_paths)
+HIP_KNEE = (("hip_flexion_r", "knee_angle_r"), ("hip_joint_flexion", "knee_flexion"))
+#: every muscle of the named muscle sets (model.defaults.MUSCLE_SETS): the triceps surae and
+#: tibialis anterior, and the knee's extensors (vasti, rectus femoris) and flexors (the
+#: hamstrings' four heads); of the muscles that cross the knee, gracilis, sartorius and tensor
+#: fasciae latae are left out: together 4 % of the knee muscles' F0 in the reference model
+MUSCLES = {"gasmed_r": KNEE_ANKLE, "gaslat_r": KNEE_ANKLE, "soleus_r": ANKLE, "tibant_r": ANKLE,
+           "vasmed_r": KNEE, "vasint_r": KNEE, "vaslat_r": KNEE, "recfem_r": HIP_KNEE,
+           "bflh_r": HIP_KNEE, "bfsh_r": KNEE, "semimem_r": HIP_KNEE, "semiten_r": HIP_KNEE}
 #: fitted range, rad: covers seated pedalling (knee 25-125 deg, ankle -25..+30 deg) and the
 #: isometric posture (0, 0) but for 2 degrees of knee extension: OpenSim cannot assemble the
-#: knee's coupled translations at 0 (its lengths there jump by millimetres)
-RANGE = {"knee_angle_r": (np.radians(2.0), np.radians(130.0)),
+#: knee's coupled translations at 0 (its lengths there jump by millimetres); the hip's covers
+#: pedalling's hip flexion (the measured seated sprint: 34-86 deg) and stops short of the
+#: reference model's clamp at 120 deg, past which OpenSim holds the coordinate (moment arms 0)
+RANGE = {"hip_flexion_r": (np.radians(-15.0), np.radians(115.0)),
+         "knee_angle_r": (np.radians(2.0), np.radians(130.0)),
          "ankle_angle_r": (np.radians(-40.0), np.radians(35.0))}
 FIT_POINTS, CHECK_POINTS = 31, 44  # the check grid falls between the fit grid's points
 MAX_DEGREE = 10
@@ -181,7 +194,7 @@ def main(argv=None) -> int:
     out = {"source": args.model.name, "range_rad": {k: list(v) for k, v in RANGE.items()},
            "paths": {}}
     if args.muscles is not None and args.out.is_file():
-        out = json.loads(args.out.read_text())
+        out = json.loads(args.out.read_text()) | {"range_rad": out["range_rad"]}
     for muscle, (coords, names) in MUSCLES.items():
         if args.muscles is not None and muscle not in args.muscles:
             continue

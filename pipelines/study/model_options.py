@@ -9,7 +9,7 @@ import sys
 from dataclasses import replace
 from typing import Any, Callable
 
-from model.defaults import (DEFAULT_SETTINGS, MUSCLE_SETS, RIGID_TENDON, TENDON_KINDS,
+from model.defaults import (DEFAULT_SETTINGS, KNEE_SUPPORTS, MUSCLE_SETS, RIGID_TENDON, TENDON_KINDS,
                             TENDON_STRAIN_AT_F0, ModelSettings, Tendon, muscle_set)
 
 
@@ -23,7 +23,8 @@ def _positive_strain(text: str) -> float:
 
 def add_model_options(ap: argparse.ArgumentParser) -> None:
     """--muscles: a named muscle set or a .toml file of one's own (model.muscle_sets); --tendon
-    and --tendon-strain: the tendon (model.defaults.Tendon)."""
+    and --tendon-strain: the tendon (model.defaults.Tendon); --knee: what drives the knee
+    (model.defaults.KNEE_SUPPORTS)."""
     ap.add_argument("--muscles", default="study", metavar="SET",
                     help=f"muscle set: {', '.join(MUSCLE_SETS)} or a .toml file of your own "
                          "(default: study; model/muscle_sets.py)")
@@ -32,14 +33,19 @@ def add_model_options(ap: argparse.ArgumentParser) -> None:
                          "series with all of its fibre-type units (model.defaults.Tendon)")
     ap.add_argument("--tendon-strain", type=_positive_strain, default=TENDON_STRAIN_AT_F0, metavar="STRAIN",
                     help=f"a compliant tendon's strain at F0 (default {TENDON_STRAIN_AT_F0:g})")
+    ap.add_argument("--knee", default="actuator", choices=KNEE_SUPPORTS,
+                    help="actuator (the study's ideal knee torque at no cost, the default) or muscles: "
+                         "the muscle set's knee muscles drive it, the actuator a penalised reserve "
+                         "(use with --muscles leg)")
 
 
 def settings_from(args: argparse.Namespace) -> ModelSettings:
     """The model's settings the options ask for: the defaults with the chosen muscle set and
-    tendon. Raises model.muscle_sets.MuscleSetError (naming the set or file and what to do) for a
+    tendon and knee. Raises model.muscle_sets.MuscleSetError (naming the set or file and what to do) for a
     bad set."""
     tendon = Tendon(args.tendon, args.tendon_strain) if args.tendon == "compliant" else RIGID_TENDON
-    return replace(DEFAULT_SETTINGS, muscles=muscle_set(args.muscles), tendon=tendon)
+    return replace(DEFAULT_SETTINGS, muscles=muscle_set(args.muscles), tendon=tendon,
+                   knee=getattr(args, "knee", "actuator"))
 
 
 def add_sweep_options(ap: argparse.ArgumentParser) -> None:

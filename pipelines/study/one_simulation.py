@@ -93,17 +93,35 @@ def simulate(processed: Path, trial: str, fibres: str, cost: str, seed: int = 0,
     result = solve(m, options, route)
     result.timings |= {"model_s": t1 - t0, **m.trial_timings}
     add_ankle_support(result, m)
+    add_knee_support(result, m)
     return result
+
+
+def reserve_share(series, reserve: str, muscles: str) -> float:
+    """A reserve's share of a joint's net torque over the cycle, int |tau_res| dt /
+    int |tau_mus + tau_res| dt, from the reported series' columns of the two torques (N m)."""
+    import numpy as np
+    tau, t = series[reserve].to_numpy(), series["time_s"].to_numpy()
+    net = series[muscles].to_numpy() + tau
+    return float(np.trapezoid(np.abs(tau), t) / np.trapezoid(np.abs(net), t))
+
+
+def add_knee_support(result: Result, m) -> None:
+    """What drove the knee (model.defaults.KNEE_SUPPORTS) and, with its muscles, the share of the
+    net knee torque its penalised ideal actuator still gave (`reserve_share`). The study's
+    runs record nothing here, so their results are as before."""
+    if m.knee == "actuator":
+        return
+    result.terms["knee_support"] = m.knee
+    if result.ok:
+        result.terms["knee_reserve_share"] = reserve_share(result.series, "knee_actuator_nm",
+                                                           "knee_muscle_torque_nm")
 
 
 def add_ankle_support(result: Result, m) -> None:
     """The ankle support the problem used and, with a reserve, its share of the net ankle
-    torque, int |tau_res| dt / int |tau_mus + tau_res| dt, from the reported series."""
-    import numpy as np
+    torque (`reserve_share`)."""
     result.terms["ankle_support"] = m.ankle_support
-    if not (result.ok and m.ankle_support == "reserve"):
-        return
-    s = result.series
-    tau, t = s["ankle_reserve_torque_nm"].to_numpy(), s["time_s"].to_numpy()
-    net = s["ankle_muscle_torque_nm"].to_numpy() + tau
-    result.terms["reserve_share"] = float(np.trapezoid(np.abs(tau), t) / np.trapezoid(np.abs(net), t))
+    if result.ok and m.ankle_support == "reserve":
+        result.terms["reserve_share"] = reserve_share(result.series, "ankle_reserve_torque_nm",
+                                                      "ankle_muscle_torque_nm")

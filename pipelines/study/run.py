@@ -21,7 +21,7 @@ import pandas as pd
 from dataclasses import dataclass, field, replace
 
 from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, ModelSettings
-from model.muscle_sets import MuscleSetError
+from model.muscle_sets import MuscleSetError, drives_the_knee
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
 from pipelines.study.batch import Job, merge_batch_stats, reference_trial, run_batch, study_jobs
 from pipelines.runtime.executor import (Executor, SchedulerUnreachable, add_scheduler_option, executor_note,
@@ -102,9 +102,14 @@ def scaled_settings_of(processed: Path, cache: Path, settings: list[ModelSetting
 
 
 def other_muscle_sets(settings: ModelSettings) -> list[ModelSettings]:
-    """The settings with each named muscle set other than their own (model.defaults.MUSCLE_SETS):
-    the trials beyond the study's design run with these too (pipelines.study.batch.beyond_the_study)."""
-    return [replace(settings, muscles=s) for s in MUSCLE_SETS.values() if s != settings.muscles]
+    """The settings with each named muscle set other than their own (model.defaults.MUSCLE_SETS)
+    that suits their knee: a set of knee muscles (model.muscle_sets.drives_the_knee) where the
+    knee is driven by muscles, the others where it has the study's ideal actuator (whose knee
+    muscles would be idle). The trials beyond the study's design run with these too
+    (pipelines.study.batch.beyond_the_study)."""
+    muscles_drive = settings.knee == "muscles"
+    return [replace(settings, muscles=s) for s in MUSCLE_SETS.values()
+            if s != settings.muscles and drives_the_knee(s) == muscles_drive]
 
 
 def batch_jobs(processed: Path, sensitivity: bool, settings: ModelSettings,
