@@ -9,7 +9,7 @@ ASL_HEADER := /usr/include/ampl-netlib-solvers/asl.h
 ASL_LIBRARY := /usr/lib/x86_64-linux-gnu/libamplsolver.so
 export PYOMO_CONFIG_DIR := $(PYOMO_DIR)
 
-.PHONY: setup test reproduce robustness tendon map clean
+.PHONY: setup test reproduce robustness tendon knee map clean
 
 setup: $(VENV)/.installed $(PYNUMERO_LIB)
 	@$(PY) -m pipelines.runtime.check_setup --if-stale
@@ -49,6 +49,13 @@ robustness: setup
 tendon: setup
 	@[ -n "$$(ls data/processed/*/*.csv 2>/dev/null)" ] || $(PY) -m pipelines.reproduce
 	$(PY) -m pipelines.tendon $(if $(JOBS),--jobs $(JOBS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
+	$(PY) -m pipelines.reproduce
+
+# the study asked again in the leg driven by its muscles, and the factorial (knee x tendon x delay)
+# against the measured EMG, then the report that quotes them
+knee: setup
+	@[ -n "$$(ls data/processed/*/*.csv 2>/dev/null)" ] || $(PY) -m pipelines.reproduce
+	$(PY) -m pipelines.knee $(if $(JOBS),--jobs $(JOBS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 	$(PY) -m pipelines.reproduce
 
 # the movement map (after the study, whose trials and cache it reuses), and its figure for the README

@@ -204,3 +204,19 @@ def test_the_comparison_table_has_each_measure_with_and_without_the_delay(tmp_pa
     assert abs(plain.lag_deg - lead_deg) <= 1.8 and abs(late.lag_deg) <= 1.8
     assert late.r_mean > 0.999 > plain.r_mean
     assert plain.predicted_peak_deg == late.predicted_peak_deg  # the prediction itself is not moved
+
+
+def test_the_late_upstroke_share_of_known_curves():
+    """The share of a curve's area above its minimum in the crank's fourth quadrant (270-360 deg):
+    a raised-cosine burst inside it gives 1, one in the downstroke 0, and a sinusoid of one period
+    that peaks at 315 deg its analytic share."""
+    from pipelines.study.emg_comparison import quadrant_share
+    angle = np.linspace(0.0, 360.0, 361)
+    burst = lambda centre: np.clip(np.cos(np.radians(angle - centre) * 4.0), 0.0, None) * (  # noqa: E731
+        np.abs((angle - centre + 180.0) % 360.0 - 180.0) < 22.5)
+    assert quadrant_share(angle, burst(315.0)) == pytest.approx(1.0)
+    assert quadrant_share(angle, burst(120.0)) == pytest.approx(0.0)
+    # 1 + cos(x - 315 deg): the area above its minimum (0) over 270-360 is (90 + 2 sin 45 deg (180/pi)) / 360
+    wave = 1.0 + np.cos(np.radians(angle - 315.0))
+    expected = (90.0 + 2.0 * math.sin(math.radians(45.0)) * 180.0 / math.pi) / 360.0
+    assert quadrant_share(angle, wave) == pytest.approx(expected, rel=2e-3)

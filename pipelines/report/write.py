@@ -267,11 +267,13 @@ def _section_from_file(csv: Path, title: str, make: Callable[[Path, Path], list[
 
 
 def sweeps_sections(out: Path, processed: Path | None = None) -> list[str]:
-    """The movement map's, the robustness sweeps' and the tendon comparison's sections (`python -m
-    pipelines.robustness [--map]`, `python -m pipelines.tendon`; make map, make robustness, make
-    tendon), where they have run."""
+    """The movement map's, the robustness sweeps', the tendon comparison's and the knee
+    comparison's sections (`python -m pipelines.robustness [--map]`, `python -m pipelines.tendon`,
+    `python -m pipelines.knee`; make map, make robustness, make tendon, make knee), where they
+    have run."""
     from pipelines.report.movement_map_section import map_section
     from pipelines.report.robustness_section import findings_section as robustness_section
+    from pipelines.report.knee_section import knee_section
     from pipelines.report.tendon_section import tendon_section
     results = out / "results"
     return (_section_from_file(results / "movement_map.csv", "Where the findings appear", map_section,
@@ -279,7 +281,9 @@ def sweeps_sections(out: Path, processed: Path | None = None) -> list[str]:
             + _section_from_file(results / "robustness.csv", "Which findings hold", robustness_section,
                                  results / "robustness_runs.json")
             + _section_from_file(results / "tendon_comparison.csv", "What a compliant tendon changes",
-                                 partial(tendon_section, processed=processed), results / "tendon_runs.json"))
+                                 partial(tendon_section, processed=processed), results / "tendon_runs.json")
+            + _section_from_file(results / "knee_simulations.csv", "The knee driven by its muscles",
+                                 partial(knee_section, processed=processed), results / "knee_runs.json"))
 
 
 def no_isometric_note(sims: pd.DataFrame) -> list[str]:

@@ -58,9 +58,10 @@ ACTIVE_FLOOR = 0.01
 TONIC_FLOOR = 0.5
 #: the electromechanical delay, s, from the surface EMG to the force it causes: Cavanagh & Komi
 #: (1979, Eur J Appl Physiol 42:159) measured about 50 ms in voluntary elbow flexions (mean values
-#: of 50-56 ms over their contraction types); other muscles and methods give values from some
-#: tens to about a hundred milliseconds (Hug & Dorel 2009, J Electromyogr Kinesiol 19:182, discuss
-#: it for pedalling), so the value is a round, typical one, not a measurement on this cyclist
+#: of 50-56 ms over their contraction types), Begovic et al. (2014, Front Physiol 5:494) 49.7 ms in
+#: the quadriceps; Zhou et al. (1995, J Hum Mov Stud 28:127) found 20-100 ms over 176 people's knee
+#: extensors, the literature's range (Hug & Dorel 2009, J Electromyogr Kinesiol 19:182, discuss it
+#: for pedalling): the value is its typical one, not a measurement on this cyclist
 EMG_DELAY_S = 0.050
 #: the delays every measure is given for, s: none (the EMG as recorded) and the cited one
 DELAYS_S = (0.0, EMG_DELAY_S)
@@ -136,8 +137,25 @@ def compared_channels(emg: dict) -> dict[str, str]:
     return {c: m for c, m in emg.get("muscles", {}).items() if c not in emg.get("left_out", {})}
 
 
+#: deg of crank from top dead centre: the cycle's fourth quadrant, the late upstroke (pedalling
+#: EMG is commonly described by the crank's quadrants; Hug & Dorel 2009), where the knee flexes
+#: toward top dead centre
+LATE_UPSTROKE_DEG = (270.0, 360.0)
+
+
+def quadrant_share(angle_deg: np.ndarray, x: np.ndarray, window: tuple[float, float] = LATE_UPSTROKE_DEG) -> float:
+    """The share of a curve's area above its minimum that lies in a crank-angle window (deg, of one
+    cycle from top dead centre; equal steps, last point the first's instant): 0.25 for a flat
+    curve's noise spread evenly, near 1 for a burst inside the window."""
+    a, v = np.asarray(angle_deg, float)[:-1] % 360.0, np.asarray(x, float)[:-1]
+    v = v - v.min()
+    total = v.sum()
+    return float(v[(a >= window[0]) & (a < window[1])].sum() / total) if total > 0 else float("nan")
+
+
 def _measures(prefix: str, angle: np.ndarray, x: np.ndarray) -> dict:
-    return {f"{prefix}_{k}": v for k, v in burst(angle, x).items()}
+    return {**{f"{prefix}_{k}": v for k, v in burst(angle, x).items()},
+            f"{prefix}_late_upstroke_share": quadrant_share(angle, x)}
 
 
 def compare_curves(u: np.ndarray, angle: np.ndarray, s: np.ndarray, a: np.ndarray,
