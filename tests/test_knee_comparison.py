@@ -45,6 +45,14 @@ def _write(tmp_path, goal_met: bool):
          "first_recruited": None}
         for leg in ("study", "muscles") for cost in ("act", "meta")
         for c, rpm, share in (("60rpm_13Nm", 60.0, 0.01), ("140rpm_13Nm", 140.0, 0.08))])
+    # a real cyclist outside Table 1, in both legs (its study's-leg run with another set too)
+    real = pd.DataFrame([{**sims.iloc[0].to_dict(), "leg": leg, "sim_id": f"W01_{leg}_{muscles}", "cyclist": "W01",
+                          "study_condition": False, "muscles": muscles, "ratio": ratio, "knee_reserve_share": share,
+                          "ankle_support": "reserve", "cost": "meta"}
+                         for leg, muscles, ratio, share in (("study", "study", 0.97, np.nan),
+                                                            ("study", "triceps-surae", 0.5, np.nan),
+                                                            ("muscles", "leg", 0.34, 0.04))])
+    sims = pd.concat([sims, real], ignore_index=True)
     sims.to_csv(results / "knee_simulations.csv", index=False)
     pd.DataFrame([{"cost": cost, "cadence_rpm": rpm, "torque_nm": 13.0, "ratio_mean_study": r, "ratio_sd_study": 0.1,
                    "ratio_mean_muscles": r / 2, "ratio_sd_muscles": 0.1}
@@ -60,7 +68,7 @@ def test_the_section_says_what_each_change_does_and_where_the_reserve_exceeds_it
     results = _write(tmp_path, goal_met=False)
     text = "\n".join(knee_section(results / "knee_simulations.csv", results / "knee_runs.json"))
     # the reserve: the 140 rpm runs give 8 %, over the 5 % bar
-    assert "C01_140rpm_13Nm_muscles_act" in text and "2 of 4 simulations exceed 5 %" in text
+    assert "C01_140rpm_13Nm_muscles_act" in text and "2 of 5 simulations exceed 5 %" in text
     # Table 1 in both legs, in plain words: above 1 everywhere, from 3 at 60 rpm to 1.6 at 140 rpm
     assert "study's leg under min-metabolic-activation the ratio is above 1 in 2 of 2 conditions and goes from 3 at 60 rpm to 1.6 at 140 rpm" in text
     assert "goes from 1.5 at 60 rpm to 0.8 at 140 rpm" in text
@@ -72,6 +80,8 @@ def test_the_section_says_what_each_change_does_and_where_the_reserve_exceeds_it
     # VL has nothing to do with the actuator: it is named unused there, not compared
     assert "- VL, min-activation: unused in the reference" in text
     assert "no variant meets it for all three" in text
+    # the real cyclist: the study's set in the study's leg beside the leg's, with its reserve's share
+    assert "| W01 | meta | 0.97 | 0.34 | 4.0 % | reserve |" in text
 
 
 def test_the_goal_is_met_only_where_every_channel_meets_both_measures(tmp_path):

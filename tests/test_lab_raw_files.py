@@ -72,6 +72,27 @@ def test_the_route_recovers_a_known_crank_spindle_and_time_offset():
     assert fit.rms_residual_m < 0.003
 
 
+@pytest.mark.parametrize("tangential, radial, direction", [(1, 1, 1), (-1, 1, 1), (1, -1, 1), (1, 1, -1)],
+                         ids=["as-the-lab", "tangential-flipped", "radial-flipped", "angle-backwards"])
+def test_the_forces_signs_and_the_angles_zero_follow_the_data(tangential, radial, direction):
+    """What the route takes from the ergometer's data, on copies whose data say otherwise: a
+    tangential channel whose sign is flipped (negative drives the crank), a radial channel
+    positive outward instead of inward, an angle channel that falls as the cyclist pedals. Each is
+    found (tangential_sign, radial_sign, direction) and the channel's zero stays within 2 deg."""
+    from pipelines.processing.crank_from_angle import force_direction_zero
+    rng = np.random.default_rng(7)
+    zero = 2.64
+    t = np.arange(0.0, 10.0, 1 / 2000)
+    phi = direction * 2 * np.pi * (1.15 * t + 0.05 * np.sin(2 * np.pi * 0.31 * t))  # the channel
+    th_e = direction * phi + zero  # the crank's angle from top dead centre
+    F = 300 + 250 * np.clip(np.sin(th_e), 0, None)
+    tilt = np.radians(5) * np.sin(th_e)
+    z = force_direction_zero(phi, tangential * F * np.sin(th_e + tilt) + rng.normal(0, 5, len(t)),
+                             radial * F * np.cos(th_e + tilt) + rng.normal(0, 5, len(t)))
+    assert (z.tangential_sign, z.radial_sign, z.direction) == (tangential, -radial, direction)
+    assert abs(np.degrees(np.angle(np.exp(1j * (z.zero_rad - zero))))) < 2.0 and z.concentration > 0.95
+
+
 # --- the real files --------------------------------------------------------------------------------
 
 def _copy(tmp: Path) -> Path:

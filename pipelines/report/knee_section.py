@@ -93,6 +93,27 @@ VARIANT_ORDER = ("actuator-rigid", "actuator-compliant", "muscles", "muscles-com
 FLAT_SHARE = 0.25
 
 
+def _beyond_the_study(sims: pd.DataFrame) -> list[str]:
+    """The real cyclists (trials beyond the study's design, with or without EMG) in both legs: the
+    slow/fast ratio (slow-fast) and, in the leg driven by its muscles, the knee reserve's share."""
+    d = sims[(sims.task == "pedalling") & ~sims.study_condition.astype(bool) & (sims.status == "optimal")
+             & (sims.fibres == "slow-fast")]
+    if not len(d):
+        return []
+    rows = []
+    for (cyclist, cost), g in d.groupby(["cyclist", "cost"]):
+        study = g[(g.leg == "study") & (g.muscles == "study")]
+        leg = g[g.leg == "muscles"]
+        if not (len(study) and len(leg)):
+            continue
+        rows.append({"cyclist": cyclist, "cost": cost, "slow/fast, study's leg": _fmt(study.ratio.iloc[0]),
+                     "slow/fast, knee's muscles": _fmt(leg.ratio.iloc[0]),
+                     "knee reserve share": f"{100 * leg.knee_reserve_share.iloc[0]:.1f} %",
+                     "ankle support": leg.ankle_support.iloc[0]})
+    return ["The real cyclists (their own cadence and load, outside Table 1), in both legs:", "",
+            markdown_table(pd.DataFrame(rows)), ""] if rows else []
+
+
 def _factorial_table(f: pd.DataFrame) -> list[str]:
     d = f[(f.fibres == "slow-fast") & (f.signal == "activation")].copy()
     d["order"] = d.variant.map({v: k for k, v in enumerate(VARIANT_ORDER)})
@@ -209,6 +230,7 @@ def knee_section(csv: Path, runs_json: Path | None = None, processed: Path | Non
     t1_csv = results / "knee_table1.csv"
     if t1_csv.is_file():
         L += _question_lines(pd.read_csv(t1_csv), sims)
+    L += _beyond_the_study(sims)
     f_csv = results / "knee_factorial.csv"
     if f_csv.is_file() and f_csv.stat().st_size > 1:
         f = pd.read_csv(f_csv)
