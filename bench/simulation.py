@@ -28,9 +28,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 TRIALS = {"pedalling": ["C01_100rpm_13Nm", "C02_60rpm_44Nm", "C03_120rpm_13Nm", "C01_80rpm_14Nm"],
           "isometric": ["C01_isometric", "C02_isometric", "C03_isometric"]}
 #: the benchmarked tasks: (task, trials, muscle set, tendon); the pedalling trials with the whole
-#: triceps surae too (7 units instead of 3), and with a compliant tendon (a state per muscle)
+#: triceps surae too (7 units instead of 3), with the leg's knee muscles driving the knee (15
+#: units), and with a compliant tendon (a state per muscle)
 TASKS = [("pedalling", "pedalling", "study", "rigid"), ("isometric", "isometric", "study", "rigid"),
          ("pedalling triceps-surae", "pedalling", "triceps-surae", "rigid"),
+         ("pedalling leg", "pedalling", "leg", "rigid"),
          ("pedalling compliant-tendon", "pedalling", "study", "compliant")]
 
 
@@ -44,10 +46,12 @@ def bench(processed: Path, task: str, trials: list[str], repeats: int, route: st
         raise FileNotFoundError(f"{processed}: none of the trials {trials}; run python -m pipelines.processing")
     from dataclasses import replace
     from model.defaults import COMPLIANT_TENDON, DEFAULT_SETTINGS, MUSCLE_SETS, RIGID_TENDON
+    from model.muscle_sets import drives_the_knee
     t0 = time.perf_counter()
     m = build_model("slow-fast", "meta", nodes=len(inputs[0][0].grid) - 1,
                     settings=replace(DEFAULT_SETTINGS, muscles=MUSCLE_SETS[muscles],
-                                     tendon=COMPLIANT_TENDON if tendon == "compliant" else RIGID_TENDON))
+                                     tendon=COMPLIANT_TENDON if tendon == "compliant" else RIGID_TENDON,
+                                     knee="muscles" if drives_the_knee(MUSCLE_SETS[muscles]) else "actuator"))
     build = time.perf_counter() - t0
     set_trial(m, *inputs[0], seed=0)
     t0 = time.perf_counter()

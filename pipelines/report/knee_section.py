@@ -2,12 +2,12 @@
 (pipelines.study.knee_comparison: knee_simulations.csv and the files beside it)."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from pipelines.report.sweep_runs import runs_and_staleness
 from pipelines.study.statistics import CONDITION_ORDER, markdown_table
 
 COSTS = {"meta": "min-metabolic-activation", "act": "min-activation"}
@@ -207,13 +207,8 @@ def knee_section(csv: Path, runs_json: Path | None = None, processed: Path | Non
     computed from other code or other processed trials than these (knee_runs.json's inputs)."""
     sims = pd.read_csv(csv)
     results = csv.parent
-    runs = json.loads(runs_json.read_text()) if runs_json and runs_json.is_file() else {}
-    L = ["## The knee driven by its muscles", ""]
-    if processed is not None:
-        from pipelines.study.tendon_comparison import inputs_digest
-        if runs.get("inputs") != inputs_digest(processed):
-            L += [f"**Out of date:** these results were computed from other code or other processed trials "
-                  f"than this run's ({runs.get('computed_utc', 'time unknown')}); `make knee` computes them again.", ""]
+    runs, stale = runs_and_staleness(runs_json, processed, "knee")
+    L = ["## The knee driven by its muscles", "", *stale]
     r = runs.get("runs", {})
     L += ["The study's knee is an ideal actuator at no cost, and its Discussion names the lack of synergists and "
           "antagonists at the ankle and knee as what restricted its comparisons with EMG. Here the reference "

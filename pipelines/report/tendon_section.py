@@ -2,12 +2,12 @@
 (pipelines.study.tendon_comparison: tendon_comparison.csv and the tables beside it)."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from pipelines.report.sweep_runs import runs_and_staleness
 from pipelines.study.statistics import CONDITION_ORDER, markdown_table
 
 COSTS = {"meta": "min-metabolic-activation", "act": "min-activation"}
@@ -89,14 +89,8 @@ def tendon_section(csv: Path, runs_json: Path | None = None, processed: Path | N
     computed from other code or other processed trials than these (tendon_runs.json's inputs)."""
     comparison = pd.read_csv(csv)
     results = csv.parent
-    runs = json.loads(runs_json.read_text()) if runs_json and runs_json.is_file() else {}
-    L = ["## What a compliant tendon changes", ""]
-    if processed is not None:
-        from pipelines.study.tendon_comparison import inputs_digest
-        if runs.get("inputs") != inputs_digest(processed):
-            L += [f"**Out of date:** these results were computed from other code or other processed trials "
-                  f"than this run's ({runs.get('computed_utc', 'time unknown')}); `make tendon` computes "
-                  "them again.", ""]
+    runs, stale = runs_and_staleness(runs_json, processed, "tendon")
+    L = ["## What a compliant tendon changes", "", *stale]
     if not set(comparison.tendon) >= {"rigid", "compliant"}:
         return L + [f"{csv} holds only the {', '.join(sorted(set(comparison.tendon)))} tendon's runs.", ""]
     strain = runs.get("strain_at_F0")

@@ -90,3 +90,28 @@ def run_sweep(run: Callable[..., Any], *args, **kwargs) -> tuple[Any, int | None
     except ConnectionError as exc:  # pipelines.runtime.executor.SchedulerUnreachable: --scheduler is wrong
         print(f"error: {exc}", file=sys.stderr)
         return None, 2
+
+
+def comparison_stage(prog: str, doc: str, run: Callable[..., dict], figure: Callable[..., list],
+                     argv=None, extra: Callable[[argparse.Namespace], tuple] = lambda args: ()) -> int:
+    """A stage that runs a comparison of whole studies through the study's cache (pipelines.tendon,
+    pipelines.knee): the sweep options, `run(processed, out, cache, jobs, scheduler, settings,
+    *extra(args))` returning its files ("paths"), tables and runs ("runs": each with "failed"),
+    then `figure(result, out/figures)`; prints what it wrote and each run whose simulations did
+    not all solve. Exit status 0, 1 (a simulation did not solve), 2 (bad options) or 130."""
+    ap = argparse.ArgumentParser(prog=prog, description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_sweep_options(ap)
+    args = ap.parse_args(argv)
+    settings = sweep_settings(args)
+    if settings is None:
+        return 2
+    res, status = run_sweep(run, args.processed, args.out, args.cache, args.jobs, args.scheduler, settings,
+                            *extra(args))
+    if res is None:
+        return status
+    for p in res["paths"] + figure(res, args.out / "figures"):
+        print(f"wrote {p}")
+    failed = {k: v["failed"] for k, v in res["runs"]["runs"].items() if v["failed"]}
+    for name, n in failed.items():
+        print(f"the {name} run: {n} simulations did not solve (its simulations.csv lists them)", file=sys.stderr)
+    return 1 if failed else 0
