@@ -45,8 +45,11 @@ def _reserve_lines(sims: pd.DataFrame) -> list[str]:
     groups = d.groupby(np.where(d.study_condition.astype(bool) | (d.task == "isometric"), "the cohort", d.cyclist))
     text = "; ".join(f"{k}: {100 * g.knee_reserve_share.median():.1f} % median, {100 * g.knee_reserve_share.max():.1f} % "
                      "at most" for k, g in groups)
+    by_cost = "; ".join(f"{COSTS[c]} {100 * g.knee_reserve_share.max():.1f} % at most"
+                        for c, g in d.groupby("cost"))
     return [f"**The knee reserve's share** of the net knee torque (int |tau_res| dt / int |tau_net| dt) in the leg "
-            f"driven by its muscles: {text}. The largest is {worst.sim_id} ({100 * worst.knee_reserve_share:.1f} %). "
+            f"driven by its muscles: {text}; by cost, {by_cost}. The largest is {worst.sim_id} "
+            f"({100 * worst.knee_reserve_share:.1f} %). "
             + (f"{len(over)} of {len(d)} simulations exceed {100 * KNEE_RESERVE_BAR:g} %: "
                + ", ".join(over.sim_id) + "." if len(over) else
                f"None of the {len(d)} simulations exceeds {100 * KNEE_RESERVE_BAR:g} %."), ""]
