@@ -267,8 +267,9 @@ HIP_COORD = "hip_joint_flexion"
 
 def add_hip_joint(m: pyo.ConcreteModel) -> None:
     """The hip joint's flexion q_hip[t] (rad) and rate u_hip[t] (rad/s), prescribed: mutable
-    Params that `set_trial` fills from the thigh's recorded flexion less the pelvis's tilt
-    (`hip_joint_angles`). Only the paths of muscles that cross the hip read them."""
+    Params that `set_trial` fills from the thigh's recorded flexion less the pelvis's tilt, and
+    their forward differences (`hip_joint_angles`). Only the paths of muscles that cross the hip
+    read them."""
     m.q_hip = pyo.Param(m.t, initialize=0.0, mutable=True, doc="hip joint flexion, rad")
     m.u_hip = pyo.Param(m.t, initialize=0.0, mutable=True, doc="hip joint flexion rate, rad/s")
 
@@ -281,23 +282,24 @@ def hip_lengthening(m: pyo.ConcreteModel, path, angles: dict, t: float):
     return path.moment_arm(HIP_COORD, angles) * m.u_hip[t]
 
 
-def hip_joint_angles(q: np.ndarray, qd: np.ndarray, pelvis_tilt, pelvis_tilt_rate=0.0) -> tuple[np.ndarray, np.ndarray]:
-    """The hip joint's flexion (rad) and its rate (rad/s) at each node from the leg's coordinates
-    (model.leg: hip_flexion is the thigh's about the ground's z) and the pelvis's tilt (rad,
-    OpenSim's pelvis_tilt; one value or one per node) and its rate (rad/s): thigh flexion =
-    pelvis tilt + hip flexion, as in OpenSim's sagittal plane."""
-    k = COORDINATES.index("hip_flexion")
-    return q[:, k] - pelvis_tilt, qd[:, k] - pelvis_tilt_rate
+def hip_joint_angles(q: np.ndarray, pelvis_tilt, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The hip joint's flexion (rad) at each node from the leg's coordinates (model.leg:
+    hip_flexion is the thigh's about the ground's z) and the pelvis's tilt (rad, OpenSim's
+    pelvis_tilt; one value or one per node): thigh flexion = pelvis tilt + hip flexion, as in
+    OpenSim's sagittal plane; and its rate (rad/s), the forward differences of those angles over
+    the step h (`consistent_velocities`), so that a hip-crossing path's lengthening velocity is
+    the rate its length changes at in the discretised problem, as the knee's and ankle's are."""
+    q_hip = q[:, COORDINATES.index("hip_flexion")] - pelvis_tilt
+    return q_hip, consistent_velocities(q_hip[:, None], h)[:, 0]
 
 
-def trial_pelvis_tilt(trial) -> tuple:
-    """A processed trial's pelvis tilt (rad) and its rate (rad/s): per node where its recording
-    measured the pelvis (the grid's pelvis_tilt_rad: pipelines.processing.pelvis), else its
-    metadata's one value (pelvis_tilt_rad: the OpenSim route's), else SEATED_PELVIS_TILT."""
-    g = trial.grid
-    if "pelvis_tilt_rad" in g:
-        return g["pelvis_tilt_rad"].to_numpy(), g["pelvis_tilt_dot_rad_s"].to_numpy()
-    return trial.meta.get("pelvis_tilt_rad", SEATED_PELVIS_TILT), 0.0
+def trial_pelvis_tilt(trial):
+    """A processed trial's pelvis tilt (rad): per node where its recording measured the pelvis
+    (the grid's pelvis_tilt_rad: pipelines.processing.pelvis), else its metadata's one value
+    (pelvis_tilt_rad: the OpenSim route's), else SEATED_PELVIS_TILT."""
+    if "pelvis_tilt_rad" in trial.grid:
+        return trial.grid["pelvis_tilt_rad"].to_numpy()
+    return trial.meta.get("pelvis_tilt_rad", SEATED_PELVIS_TILT)
 
 
 def add_knee_reserve(m: pyo.ConcreteModel, reserve: ReserveActuator = DEFAULT_RESERVE) -> None:
@@ -607,7 +609,7 @@ def set_trial(m: pyo.ConcreteModel, trial, subject_model, seed: int = 0) -> None
     m.mass.set_value(mass)
     m.dx.set_value(dx)
     m.meta_norm.set_value(mass * dx if dx > 0 else mass)
-    q_hip, u_hip = hip_joint_angles(q, qd, *trial_pelvis_tilt(trial))
+    q_hip, u_hip = hip_joint_angles(q, trial_pelvis_tilt(trial), duration / (len(m.nodes) - 1))
     for k, t in enumerate(m.nodes):
         m.q_hip[t].set_value(float(q_hip[k]))
         m.u_hip[t].set_value(float(u_hip[k]))

@@ -46,17 +46,22 @@ def test_the_hip_joint_is_the_thighs_flexion_less_the_trials_pelvis_tilt(virtual
     thigh = trial.grid["hip_flexion_rad"].to_numpy()
     q_hip = np.array([m.q_hip[t].value for t in m.nodes])
     np.testing.assert_allclose(q_hip, thigh - np.radians(-6.19), atol=1e-12)
-    np.testing.assert_allclose([m.u_hip[t].value for t in m.nodes], trial.grid["hip_flexion_dot_rad_s"], atol=1e-12)
+    # its rate: the forward differences the discretised problem moves by (the last node's
+    # extrapolated), as the knee's and ankle's, and within the recorded rate's spread of it
+    h = trial.meta["duration_s"] / (len(m.nodes) - 1)
+    u_hip = np.array([m.u_hip[t].value for t in m.nodes])
+    np.testing.assert_allclose(u_hip[:-1], np.diff(q_hip) / h, atol=1e-9)
+    np.testing.assert_allclose(u_hip[-1], 2 * u_hip[-2] - u_hip[-3], atol=1e-9)
+    assert np.abs(u_hip - trial.grid["hip_flexion_dot_rad_s"]).max() < 0.5
     tilted = replace(trial, meta={**trial.meta, "pelvis_tilt_rad": 0.3})
     set_trial(m, tilted, cyclist)
     np.testing.assert_allclose([m.q_hip[t].value for t in m.nodes], thigh - 0.3, atol=1e-12)
     # a recording that measured its pelvis: the grid's tilt and rate, node by node, over the metadata's
     wave = 0.1 * np.sin(np.linspace(0.0, 2 * np.pi, len(trial.grid)))
-    measured = replace(tilted, grid=trial.grid.assign(pelvis_tilt_rad=wave, pelvis_tilt_dot_rad_s=2 * wave))
+    measured = replace(tilted, grid=trial.grid.assign(pelvis_tilt_rad=wave))
     set_trial(m, measured, cyclist)
     np.testing.assert_allclose([m.q_hip[t].value for t in m.nodes], thigh - wave, atol=1e-12)
-    np.testing.assert_allclose([m.u_hip[t].value for t in m.nodes],
-                               trial.grid["hip_flexion_dot_rad_s"] - 2 * wave, atol=1e-12)
+    np.testing.assert_allclose([m.u_hip[t].value for t in m.nodes][:-1], np.diff(thigh - wave) / h, atol=1e-9)
 
 
 def _solved(root, settings):
@@ -136,6 +141,5 @@ def test_the_pelvis_tilt_is_the_clusters_rotation_about_z_from_the_static_pose()
     assert turned(1).marker("rasi")[k, 1] > centre[1]  # the anterior spine has risen where the tilt is largest
     cols = pelvis_columns(static, turned(1), ms, turned(1).marker_time[10:90])
     np.testing.assert_allclose(cols["pelvis_tilt_rad"], angle[10:90], atol=1e-9)
-    np.testing.assert_allclose(cols["pelvis_tilt_dot_rad_s"], np.gradient(angle, 0.01)[10:90], rtol=0, atol=5e-3)
     no_pelvis = SimpleNamespace(markers=[SimpleNamespace(name="rth1", segment="thigh")])
     assert pelvis_tilt(static, turned(1), no_pelvis) is None and pelvis_columns(static, turned(1), no_pelvis, angle) == {}

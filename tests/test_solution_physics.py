@@ -122,9 +122,11 @@ class Solved:
         scale = self.trial.meta["mtu_scale"]
         self.q = {c: s[f"{j}_angle_rad"].to_numpy() for j, c in COORD.items()}
         self.qdot = {c: s[f"{j}_velocity_rad_s"].to_numpy() for j, c in COORD.items()}
-        # the prescribed hip joint: the recorded thigh's flexion less the pelvis's tilt
-        self.q["hip_joint_flexion"] = self.trial.grid["hip_flexion_rad"].to_numpy() - PELVIS_TILT
-        self.qdot["hip_joint_flexion"] = self.trial.grid["hip_flexion_dot_rad_s"].to_numpy()
+        # the prescribed hip joint: the recorded thigh's flexion less the pelvis's tilt, its rate
+        # the forward differences of that (the last node's extrapolated)
+        hip = self.trial.grid["hip_flexion_rad"].to_numpy() - PELVIS_TILT
+        rate = np.diff(hip) / np.diff(self.trial.grid["time_s"].to_numpy())
+        self.q["hip_joint_flexion"], self.qdot["hip_joint_flexion"] = hip, np.append(rate, 2 * rate[-1] - rate[-2])
         self.units = {}
         self.compliant = muscles.endswith("-compliant")
         muscles = muscles.removesuffix("-compliant")

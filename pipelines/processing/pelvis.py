@@ -30,11 +30,10 @@ def pelvis_tilt(static: Recording, trial: Recording, ms: MarkerSet) -> np.ndarra
 
 
 def pelvis_columns(static: Recording, trial: Recording, ms: MarkerSet, t_grid: np.ndarray) -> dict[str, np.ndarray]:
-    """The grid's columns pelvis_tilt_rad and pelvis_tilt_dot_rad_s at marker-clock times
-    `t_grid` (a cubic spline through the frames, as the grid's other coordinates), or none."""
+    """The grid's column pelvis_tilt_rad at marker-clock times `t_grid` (a cubic spline through
+    the frames, as the grid's other coordinates), or none."""
     tilt = pelvis_tilt(static, trial, ms)
     if tilt is None:
         return {}
     ok = np.isfinite(tilt)
-    spline = CubicSpline(trial.marker_time[ok], np.unwrap(tilt[ok]))
-    return {"pelvis_tilt_rad": spline(t_grid), "pelvis_tilt_dot_rad_s": spline(t_grid, 1)}
+    return {"pelvis_tilt_rad": CubicSpline(trial.marker_time[ok], np.unwrap(tilt[ok]))(t_grid)}
