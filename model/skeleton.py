@@ -66,20 +66,20 @@ def param_values(leg: Leg) -> list[float]:
 def symbolic_equations():
     """Kane's method (sympy.physics.mechanics): (M, f) as sympy matrices in the symbols named by
     ARGS and PARAMS."""
-    import sympy as sp
-    import sympy.physics.mechanics as me
-    qk, qa, uk, ua, tk, ta = me.dynamicsymbols("q_k q_a u_k u_a tau_k tau_a")
-    w, v, g, F = (me.dynamicsymbols(f"{n}1:4") for n in ("w", "v", "g", "F"))
-    N, T = me.ReferenceFrame("N"), me.ReferenceFrame("T")
+    import sympy
+    import sympy.physics.mechanics as mechanics
+    qk, qa, uk, ua, tk, ta = mechanics.dynamicsymbols("q_k q_a u_k u_a tau_k tau_a")
+    w, v, g, F = (mechanics.dynamicsymbols(f"{n}1:4") for n in ("w", "v", "g", "F"))
+    N, T = mechanics.ReferenceFrame("N"), mechanics.ReferenceFrame("T")
     T.set_ang_vel(N, w[0] * T.x + w[1] * T.y + w[2] * T.z)
     S = T.orientnew("S", "Axis", [-qk, T.z])
     Fo = S.orientnew("F", "Axis", [qa, S.z])
     S.set_ang_vel(T, -uk * T.z)
     Fo.set_ang_vel(S, ua * S.z)
-    ankle, cs, cf, spd = (sp.symbols(f"{n}_x {n}_y {n}_z") for n in ("ankle", "cs", "cf", "spindle"))
-    ms, mf = sp.symbols("m_s m_f")
-    Is, If = sp.symbols("Is_x Is_y Is_z"), sp.symbols("If_x If_y If_z")
-    K = me.Point("K")
+    ankle, cs, cf, spd = (sympy.symbols(f"{n}_x {n}_y {n}_z") for n in ("ankle", "cs", "cf", "spindle"))
+    ms, mf = sympy.symbols("m_s m_f")
+    Is, If = sympy.symbols("Is_x Is_y Is_z"), sympy.symbols("If_x If_y If_z")
+    K = mechanics.Point("K")
     K.set_vel(N, v[0] * T.x + v[1] * T.y + v[2] * T.z)
     vec = lambda frame, c: c[0] * frame.x + c[1] * frame.y + c[2] * frame.z  # noqa: E731
     A = K.locatenew("A", vec(S, ankle))
@@ -88,18 +88,18 @@ def symbolic_equations():
     P = A.locatenew("P", vec(Fo, spd))
     for pt, base, frame in ((A, K, S), (Cs, K, S), (Cf, A, Fo), (P, A, Fo)):
         pt.v2pt_theory(base, N, frame)
-    shank = me.RigidBody("shank", Cs, S, ms, (me.inertia(S, *Is), Cs))
-    foot = me.RigidBody("foot", Cf, Fo, mf, (me.inertia(Fo, *If), Cf))
+    shank = mechanics.RigidBody("shank", Cs, S, ms, (mechanics.inertia(S, *Is), Cs))
+    foot = mechanics.RigidBody("foot", Cf, Fo, mf, (mechanics.inertia(Fo, *If), Cf))
     gT, FT = vec(T, g), vec(T, F)
     loads = [(Cs, ms * gT), (Cf, mf * gT), (P, FT),
              (S, -tk * T.z), (Fo, ta * S.z), (S, -ta * S.z)]
-    kane = me.KanesMethod(N, q_ind=[qk, qa], u_ind=[uk, ua],
+    kane = mechanics.KanesMethod(N, q_ind=[qk, qa], u_ind=[uk, ua],
                           kd_eqs=[qk.diff() - uk, qa.diff() - ua])
     kane.kanes_equations([shank, foot], loads)
     M, f = kane.mass_matrix, kane.forcing
     # the prescribed functions and their rates become plain symbols
-    al, bb = sp.symbols("alpha1:4"), sp.symbols("b1:4")
-    plain = {x: sp.Symbol(str(x.func)) for x in (qk, qa, uk, ua, tk, ta, *w, *v, *g, *F)}
+    al, bb = sympy.symbols("alpha1:4"), sympy.symbols("b1:4")
+    plain = {x: sympy.Symbol(str(x.func)) for x in (qk, qa, uk, ua, tk, ta, *w, *v, *g, *F)}
     rates = {wi.diff(): a for wi, a in zip(w, al)} | {vi.diff(): b for vi, b in zip(v, bb)}
     return M.subs(rates).subs(plain), f.subs(rates).subs(plain)
 
@@ -107,10 +107,10 @@ def symbolic_equations():
 def generated_source() -> str:
     """Python source of `terms` from the symbolic result: sympy's common subexpressions x0, x1,
     ... in order, each passed through `sub`, then M and f."""
-    import sympy as sp
+    import sympy
     M, f = symbolic_equations()
     exprs = [M[i, j] for i in range(2) for j in range(2)] + [f[0], f[1]]
-    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"))
+    replacements, reduced = sympy.cse(exprs, symbols=sympy.numbered_symbols("x"))
     lines = ['"""Generated from model/skeleton.py\'s derivation by `python -m pipelines.refit.skeleton_derivation`:',
              'do not edit."""',
              "from model.backend import cos, sin", "",
@@ -118,9 +118,9 @@ def generated_source() -> str:
              f"def terms({', '.join(ARGS + PARAMS)}, sub=None):",
              "    s = sub or (lambda k, e: e)"]
     for k, (x, e) in enumerate(replacements):
-        lines.append(f"    {x} = s({k}, {sp.sstr(e)})")
-    lines.append(f"    M = [{', '.join(sp.sstr(e) for e in reduced[:4])}]")
-    lines.append(f"    f = [{', '.join(sp.sstr(e) for e in reduced[4:])}]")
+        lines.append(f"    {x} = s({k}, {sympy.sstr(e)})")
+    lines.append(f"    M = [{', '.join(sympy.sstr(e) for e in reduced[:4])}]")
+    lines.append(f"    f = [{', '.join(sympy.sstr(e) for e in reduced[4:])}]")
     lines.append("    return M, f")
     return "\n".join(lines) + "\n"
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import sys
 
-from pipelines.figures.tendon import tendon_figure
+from pipelines.figures.tendon_figure import tendon_figure
 from pipelines.study.model_options import comparison_stage
 from pipelines.study.tendon_comparison import __doc__ as COMPARISON_DOC, run_comparison
 

@@ -4,7 +4,7 @@ built the problem. solving.solution makes them."""
 from __future__ import annotations
 
 import math
-import traceback as tb
+import traceback
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -42,4 +42,4 @@ def error_result(exc: BaseException, seed: int) -> Result:
     status "error", with the exception's message and traceback."""
     return Result(status="error", message=f"{type(exc).__name__}: {exc}", iterations=0, seed=seed,
                   objective=math.nan, terms={}, shares={}, timings={}, series=pd.DataFrame(),
-                  traceback="".join(tb.format_exception(exc)))
+                  traceback="".join(traceback.format_exception(exc)))

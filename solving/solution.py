@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-import traceback as tb
+import traceback
 import warnings
 
 import numpy as np
@@ -121,7 +121,7 @@ def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None =
         status, message, iterations, cp = run(m, options)
         trace = ""
     except Exception as exc:  # not Ipopt failing to converge (that returns a status): an error
-        status, message, iterations, trace = "error", f"{type(exc).__name__}: {exc}", 0, tb.format_exc()
+        status, message, iterations, trace = "error", f"{type(exc).__name__}: {exc}", 0, traceback.format_exc()
     solve_s = time.perf_counter() - t0
     terms, shares, series = {}, {}, pd.DataFrame()
     t1 = time.perf_counter()
@@ -130,7 +130,7 @@ def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None =
             series, terms = read_solution(m, cp)
             shares = shares_of(terms, m)
         except Exception as exc:  # reading the solution failed: an error, not a solver failure
-            status, message, trace = "error", f"{type(exc).__name__}: {exc}", tb.format_exc()
+            status, message, trace = "error", f"{type(exc).__name__}: {exc}", traceback.format_exc()
             terms, shares, series = {}, {}, pd.DataFrame()
     results_s = time.perf_counter() - t1
     return Result(status=status, message=message, iterations=iterations, seed=m.seed,

@@ -296,7 +296,7 @@ def test_the_report_and_figure_skip_the_left_out_channel_and_show_both_delays(re
     gives every compared measure at 0 and 50 ms; the figure draws the delayed envelopes and names
     TA in its title's data."""
     import pandas as pd
-    from pipelines.figures.emg import emg_figure
+    from pipelines.figures.emg_figure import emg_figure
     from pipelines.report.emg_section import emg_section
     from pipelines.study.emg_comparison import emg_comparison
     out, meta, _ = real

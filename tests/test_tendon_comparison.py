@@ -1,5 +1,5 @@
 """The tendon comparison's report section, claims and figure, on a comparison table made here
-(pipelines.study.tendon_comparison, pipelines.report.tendon_section, pipelines.figures.tendon);
+(pipelines.study.tendon_comparison, pipelines.report.tendon_section, pipelines.figures.tendon_figure);
 its measures on a solved model are checked in tests/test_tendon.py."""
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 
 import pandas as pd
 
-from pipelines.figures.tendon import tendon_figure
+from pipelines.figures.tendon_figure import tendon_figure
 from pipelines.report.tendon_section import tendon_section
 from pipelines.study.tendon_comparison import claims_table
 

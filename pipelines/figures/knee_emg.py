@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from pipelines.figures.style import plt, save_figure
-from pipelines.figures.tendon import COST_COLOURS, COST_NAMES
+from pipelines.figures.tendon_figure import COST_COLOURS, COST_NAMES
 
 #: the factorial's variants in the order drawn (pipelines.study.knee_comparison.variants)
 VARIANT_ORDER = ("actuator-rigid", "actuator-compliant", "muscles", "muscles-compliant")

@@ -354,7 +354,7 @@ def draw_study_figures(study, processed: Path, out: Path,
     except Exception as exc:
         failed_figures["real_cyclist"] = f"{type(exc).__name__}: {exc}"
     try:  # the predicted activations against a cyclist's measured EMG
-        from pipelines.figures.emg import emg_figures
+        from pipelines.figures.emg_figure import emg_figures
         if "emg" in names:
             figures += emg_figures(study.emg, sims, by_id, processed, out / "figures")
     except Exception as exc:

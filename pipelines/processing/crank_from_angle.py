@@ -268,36 +268,36 @@ class CrankFromAngle:
 def crank_findings(c: CrankFromAngle, where: str) -> list:
     """The route's checks, most telling first (bounds and reasons: pipeline_settings.CRANK_* and
     CRANK_LENGTH_TOLERANCE), as Findings."""
-    from pipelines.processing import pipeline_settings as ps
+    from pipelines.processing import pipeline_settings
     from pipelines.processing.plausibility import Finding
     a, z, f = c.alignment, c.zero, c.fit
     out = []
-    if c.circle_rms_m > ps.CRANK_CIRCLE_MAX_RMS_M:
+    if c.circle_rms_m > pipeline_settings.CRANK_CIRCLE_MAX_RMS_M:
         out.append(Finding("crank-fit", where, f"no point of the foot rides a circle: the most nearly "
                            f"circular one is {1000 * c.circle_rms_m:.1f} mm (RMS) off its circle",
-                           f"at most {1000 * ps.CRANK_CIRCLE_MAX_RMS_M:g} mm", "check that the marker set's "
+                           f"at most {1000 * pipeline_settings.CRANK_CIRCLE_MAX_RMS_M:g} mm", "check that the marker set's "
                            "foot markers are on the shoe (and the trial is pedalling)"))
-    elif abs(c.circle_radius_m / f.crank_length_m - 1) > ps.CRANK_LENGTH_TOLERANCE:
+    elif abs(c.circle_radius_m / f.crank_length_m - 1) > pipeline_settings.CRANK_LENGTH_TOLERANCE:
         out.append(Finding("crank-fit", where, f"the foot markers circle the crank at "
                            f"{1000 * c.circle_radius_m:.1f} mm, the subject file's crank length is "
-                           f"{1000 * f.crank_length_m:.1f} mm", f"within {100 * ps.CRANK_LENGTH_TOLERANCE:.0f} % "
+                           f"{1000 * f.crank_length_m:.1f} mm", f"within {100 * pipeline_settings.CRANK_LENGTH_TOLERANCE:.0f} % "
                            "of each other", "check crank_length_mm in the subject file and the markers' unit"))
-    if z.concentration < ps.CRANK_FORCE_MIN_CONCENTRATION:
+    if z.concentration < pipeline_settings.CRANK_FORCE_MIN_CONCENTRATION:
         out.append(Finding("crank-fit", where, f"the crank forces' direction against the angle channel is "
                            f"spread (concentration {z.concentration:.2f}): they do not say where the channel's "
-                           "zero lies", f"at least {ps.CRANK_FORCE_MIN_CONCENTRATION:g}", "check that the "
+                           "zero lies", f"at least {pipeline_settings.CRANK_FORCE_MIN_CONCENTRATION:g}", "check that the "
                            "ergometer entry names this crank's tangential and radial channels and its angle"))
-    if a.cadence_margin < ps.CRANK_FIT_MIN_MARGIN:
+    if a.cadence_margin < pipeline_settings.CRANK_FIT_MIN_MARGIN:
         out.append(Finding("crank-fit", where, f"the foot's cadence correlates with the ergometer's at "
                            f"{a.cadence_offset_s:+.3f} s (r {a.cadence_r:.2f}) by only {a.cadence_margin:.2f} more "
-                           "than at the next-best offset", f"a margin of at least {ps.CRANK_FIT_MIN_MARGIN:g}",
+                           "than at the next-best offset", f"a margin of at least {pipeline_settings.CRANK_FIT_MIN_MARGIN:g}",
                            "the offset is ambiguous (too steady a cadence, or too short a trial); record "
                            "a longer trial, or sync the two systems with a trigger"))
-    if a.side_margin_rev < ps.CRANK_SIDE_MIN_MARGIN_REV:
+    if a.side_margin_rev < pipeline_settings.CRANK_SIDE_MIN_MARGIN_REV:
         out.append(Finding("crank-fit", where, f"the crank the forces follow is ambiguous (the two cranks' "
                            f"offsets lie within {a.side_margin_rev:.2f} revolutions of each other's distance "
                            "from the cadence's: the forces' zero sits near a quarter revolution from either crank)",
-                           f"at least {ps.CRANK_SIDE_MIN_MARGIN_REV:g} revolutions", "check that the ergometer "
+                           f"at least {pipeline_settings.CRANK_SIDE_MIN_MARGIN_REV:g} revolutions", "check that the ergometer "
                            "entry names the tangential and the radial channel the right way round (swapped, "
                            "they turn the forces' direction by a quarter revolution); else record a longer "
                            "trial, or sync the two systems with a trigger"))
@@ -306,15 +306,15 @@ def crank_findings(c: CrankFromAngle, where: str) -> list:
                            "leg (their zero fits the foot's angle half a revolution away)", "the markers' leg's "
                            "crank", "name the other crank's force channels in the ergometer entry, or record "
                            "the instrumented leg's markers (a left leg: mirror it and use a right-leg marker set)"))
-    if np.degrees(a.angle_rms_rad) > ps.CRANK_ANGLE_MAX_RMS_DEG:
+    if np.degrees(a.angle_rms_rad) > pipeline_settings.CRANK_ANGLE_MAX_RMS_DEG:
         out.append(Finding("crank-fit", where, f"the foot's crank angle and the channel's differ by "
                            f"{np.degrees(a.angle_rms_rad):.1f} deg (RMS) at the offset {a.offset_s:+.3f} s",
-                           f"at most {ps.CRANK_ANGLE_MAX_RMS_DEG:g} deg", "check that the angle channel is "
+                           f"at most {pipeline_settings.CRANK_ANGLE_MAX_RMS_DEG:g} deg", "check that the angle channel is "
                            "the crank's (in degrees or radians) and the ergometer file this trial's"))
-    if f.rms_residual_m > ps.CRANK_FIT_MAX_RESIDUAL_M:
+    if f.rms_residual_m > pipeline_settings.CRANK_FIT_MAX_RESIDUAL_M:
         out.append(Finding("crank-fit", where, f"the foot markers' spindle point lies "
                            f"{1000 * f.rms_residual_m:.1f} mm (RMS) off the stated {1000 * f.crank_length_m:.1f} mm "
-                           "crank's circle", f"at most {1000 * ps.CRANK_FIT_MAX_RESIDUAL_M:.0f} mm",
+                           "crank's circle", f"at most {1000 * pipeline_settings.CRANK_FIT_MAX_RESIDUAL_M:.0f} mm",
                            "check crank_length_mm in the subject file and the ergometer file"))
     return out
 

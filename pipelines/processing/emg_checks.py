@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.signal import welch
 
-from pipelines.processing import pipeline_settings as ps
+from pipelines.processing import pipeline_settings
 from pipelines.processing.emg import emg_envelope
 
 #: what each reason means, and what to do about it
@@ -63,8 +63,8 @@ def _held(mask: np.ndarray, least: int) -> np.ndarray:
     return held
 
 
-def clipped_fraction(v: np.ndarray, rate: float, tolerance: float = ps.EMG_CLIP_TOLERANCE,
-                     hold_s: float = ps.EMG_CLIP_MIN_HOLD_S) -> float:
+def clipped_fraction(v: np.ndarray, rate: float, tolerance: float = pipeline_settings.EMG_CLIP_TOLERANCE,
+                     hold_s: float = pipeline_settings.EMG_CLIP_MIN_HOLD_S) -> float:
     """The fraction of the samples held within `tolerance` of the range of either extreme for at
     least `hold_s` seconds in a row."""
     lo, hi = float(v.min()), float(v.max())
@@ -72,16 +72,16 @@ def clipped_fraction(v: np.ndarray, rate: float, tolerance: float = ps.EMG_CLIP_
     return float(np.mean(_held(v <= lo + near, least) | _held(v >= hi - near, least)))
 
 
-def band_spectrum(v: np.ndarray, rate: float, band: tuple[float, float] = ps.EMG_BAND_HZ):
+def band_spectrum(v: np.ndarray, rate: float, band: tuple[float, float] = pipeline_settings.EMG_BAND_HZ):
     """Welch's power spectrum of `v` (mean removed) inside `band`: (frequencies Hz, powers)."""
-    n = int(round(ps.EMG_SPECTRUM_SEGMENT_S * rate))
+    n = int(round(pipeline_settings.EMG_SPECTRUM_SEGMENT_S * rate))
     f, p = welch(v - v.mean(), fs=rate, nperseg=min(n, len(v)))
     inside = (f >= band[0]) & (f <= band[1])
     return f[inside], p[inside]
 
 
 def mains_fraction(f: np.ndarray, p: np.ndarray, mains_hz: float,
-                   half_width: float = ps.EMG_MAINS_LINE_HALF_WIDTH_HZ) -> float:
+                   half_width: float = pipeline_settings.EMG_MAINS_LINE_HALF_WIDTH_HZ) -> float:
     """The fraction of the power `p` at frequencies `f` that lies within `half_width` of a
     harmonic of `mains_hz`."""
     harmonic = np.round(f / mains_hz)
@@ -98,7 +98,7 @@ def median_frequency(f: np.ndarray, p: np.ndarray) -> float:
 def modulation(v: np.ndarray, rate: float) -> float:
     """The envelope's high percentile over its low one (EMG_MODULATION_PERCENTILES): how far a
     burst rises above the channel's quiet level. Infinite when the quiet level is not positive."""
-    lo, hi = np.percentile(emg_envelope(v, rate), ps.EMG_MODULATION_PERCENTILES)
+    lo, hi = np.percentile(emg_envelope(v, rate), pipeline_settings.EMG_MODULATION_PERCENTILES)
     return float(hi / lo) if lo > 0 else float("inf")
 
 
@@ -107,33 +107,33 @@ def check_emg_channel(values: np.ndarray, rate: float) -> ChannelCheck:
     no muscle's signal (see the module). Raises ValueError when the band does not fit the rate."""
     v = np.asarray(values, float)
     levels = int(len(np.unique(v)))
-    if levels <= ps.EMG_FLAT_MAX_LEVELS:
+    if levels <= pipeline_settings.EMG_FLAT_MAX_LEVELS:
         nan = float("nan")
         return ChannelCheck(levels, nan, nan, nan, nan, nan, ("flat",))
     clipped = clipped_fraction(v, rate)
     f, p = band_spectrum(v, rate)
-    mains = {hz: mains_fraction(f, p, hz) for hz in ps.EMG_MAINS_HZ}
+    mains = {hz: mains_fraction(f, p, hz) for hz in pipeline_settings.EMG_MAINS_HZ}
     hz = max(mains, key=mains.get)
     mod, median = modulation(v, rate), median_frequency(f, p)
     reasons = tuple(r for r, bad in (
-        ("clipped", clipped > ps.EMG_CLIP_MAX_FRACTION),
-        ("mains", mains[hz] > ps.EMG_MAINS_MAX_FRACTION),
-        ("noise floor", mod < ps.EMG_NOISE_MIN_MODULATION and median > ps.EMG_NOISE_MIN_MEDIAN_HZ)) if bad)
+        ("clipped", clipped > pipeline_settings.EMG_CLIP_MAX_FRACTION),
+        ("mains", mains[hz] > pipeline_settings.EMG_MAINS_MAX_FRACTION),
+        ("noise floor", mod < pipeline_settings.EMG_NOISE_MIN_MODULATION and median > pipeline_settings.EMG_NOISE_MIN_MEDIAN_HZ)) if bad)
     return ChannelCheck(levels, clipped, mains[hz], hz, mod, median, reasons)
 
 
 def why_left_out(check: ChannelCheck) -> str:
     """Each reason with the value that gave it and its bound."""
     said = {
-        "flat": f"flat: {check.levels} distinct values over the record (at most {ps.EMG_FLAT_MAX_LEVELS})",
+        "flat": f"flat: {check.levels} distinct values over the record (at most {pipeline_settings.EMG_FLAT_MAX_LEVELS})",
         "clipped": f"clipped: {100 * check.clipped_fraction:.1f} % of the samples at its extremes "
-                   f"(more than {100 * ps.EMG_CLIP_MAX_FRACTION:g} %)",
-        "mains": f"mains hum: {100 * check.mains_fraction:.0f} % of its {ps.EMG_BAND_HZ[0]:g}-"
-                 f"{ps.EMG_BAND_HZ[1]:g} Hz power on the {check.mains_hz:g} Hz lines (more than "
-                 f"{100 * ps.EMG_MAINS_MAX_FRACTION:g} %)",
+                   f"(more than {100 * pipeline_settings.EMG_CLIP_MAX_FRACTION:g} %)",
+        "mains": f"mains hum: {100 * check.mains_fraction:.0f} % of its {pipeline_settings.EMG_BAND_HZ[0]:g}-"
+                 f"{pipeline_settings.EMG_BAND_HZ[1]:g} Hz power on the {check.mains_hz:g} Hz lines (more than "
+                 f"{100 * pipeline_settings.EMG_MAINS_MAX_FRACTION:g} %)",
         "noise floor": f"a noise floor: its envelope's loud level {check.modulation:.2f} times its quiet "
-                       f"one (under {ps.EMG_NOISE_MIN_MODULATION:g}) and a white spectrum (median "
-                       f"{check.median_hz:.0f} Hz, over {ps.EMG_NOISE_MIN_MEDIAN_HZ:g} Hz)",
+                       f"one (under {pipeline_settings.EMG_NOISE_MIN_MODULATION:g}) and a white spectrum (median "
+                       f"{check.median_hz:.0f} Hz, over {pipeline_settings.EMG_NOISE_MIN_MEDIAN_HZ:g} Hz)",
     }
     return "; ".join(f"{said[r]}: {REMEDIES[r]}" for r in check.reasons)
 

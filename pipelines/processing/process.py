@@ -322,66 +322,86 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
         name = f"{sid}_{label}"
         n_overridden = len(checks.overridden)
         try:
-            tk = process_recording(rec, model, ms, rec.path, cleaned.get(label))
-            checks.enforce(plausibility.check_ik_residual(tk.marker_rms_by_name, rec.path),
-                           plausibility.check_joint_angles({"hip_flexion": tk.q[:, 3], "knee_flexion": tk.q[:, 6],
-                                                  "ankle_dorsiflexion": tk.q[:, 7]}, rec.path, unit="rad"),
-                           plausibility.check_pedal_load(tk.force_on_foot, subject.mass, rec.path))
-            t0 = report.timed("IK + ID", t0)
-            index, bounds = choose_cycle(tk, rec.path)
-            grid = grid_table(tk, model, bounds, nodes)
-            grid = grid.assign(**pelvis_columns(static, cleaned.get(label, rec), ms, bounds[0] + grid.time_s.to_numpy()))
-            c = trial.condition
-            # measured, and checked against the label (the right pedal's torque twice over: the
-            # conditions are whole-crank torques, the lab records one pedal)
-            measured = cycle_cadence_and_torque(
-                tk.time, 2 * crank_torque(tk.force_on_foot, tk.spindle, tk.circle), bounds)
-            warnings = label_warnings(c, measured, name)
-            report.warnings += warnings
-            meta = {"subject": sid, "trial": label, "task": "pedalling", "source": str(rec.path),
-                    "cadence_rpm": c.cadence_rpm, "torque_nm": c.torque_nm, "power_w": c.power_w,
-                    "cycle_index": index, "cycle_start_s": bounds[0], "cycle_end_s": bounds[1],
-                    "duration_s": bounds[1] - bounds[0], "nodes": nodes,
-                    "crank_length_m": float(tk.circle.radius),
-                    "pedal_distance_m": 2 * math.pi * float(tk.circle.radius),
-                    "model_mass_kg": model.mass, "mtu_scale": model.mtu_scale,
-                    "model_file": f"{sid}_model.json", "study_condition": trial.in_study,
-                    **{f"measured_{k}": v for k, v in measured.items()}, "warnings": warnings,
-                    "lab_frame_rotation": R.tolist(),
-                    "checks_overridden": [f"{f.check}: {f.message}" for f in
-                                          cyclist_findings + per_trial[label] + checks.overridden[n_overridden:]]}
-            if label in cranks:
-                meta |= _ergometer_outputs(out, name, tk, bounds, cranks[label], ergometers[label])
-                left_out = [c["warning"] for c in meta.get("emg", {}).get("left_out", {}).values()]
-                report.warnings += left_out
-                meta["warnings"] = warnings + left_out
-            meta = add_ankle_checks(meta, grid, out / f"{name}.csv")
-            if truth and (truth / sid / f"{name}.csv").is_file():
-                report.validation.append(_validate_against_truth(truth, sid, label, tk, bounds))
-            write_trial(out, name, grid, meta)
-            t0 = report.timed("cycle + write", t0)
+            t0 = _write_pedalling_trial(out, name, trial, rec, cleaned.get(label), model, subject, ms, static, R,
+                                        cyclist_findings + per_trial[label], checks, report, truth, nodes,
+                                        (cranks.get(label), ergometers.get(label)), t0)
             report.processed.append(name)
         except (plausibility.Implausible, TrialError, ValueError, np.linalg.LinAlgError) as exc:
             report.failed[name] = str(exc)
             del checks.overridden[n_overridden:]
     if sid == pipeline_settings.ISOMETRIC_CYCLIST:
-        try:
-            tk = isometric_trial(model, _static_hip(model, static, ms), nodes)
-            grid = grid_table(tk, model, (0.0, pipeline_settings.ISOMETRIC_DURATION_S), nodes)
-            meta = {"subject": sid, "trial": "isometric", "task": "isometric",
-                    "duration_s": pipeline_settings.ISOMETRIC_DURATION_S, "nodes": nodes,
-                    "peak_external_force_n": isometric_peak_force(model), "pedal_distance_m": 0.0,
-                    "model_mass_kg": model.mass, "mtu_scale": model.mtu_scale,
-                    "model_file": f"{sid}_model.json"}
-            if not np.isfinite(grid.select_dtypes("number").to_numpy()).all():
-                raise ValueError("the isometric task has non-finite values")
-            write_trial(out, f"{sid}_isometric", grid, meta)
-            report.processed.append(f"{sid}_isometric")
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            report.failed[f"{sid}_isometric"] = f"{sid}_model.json: isometric task failed: {exc}"
+        _write_isometric_trial(out, sid, model, static, ms, report, nodes)
         report.timed("isometric", t0)
     for f in checks.overridden:
         report.warnings.append(f"{sid}: check {f.check} overridden (--allow {f.check}): {f.message}")
+
+
+def _write_pedalling_trial(out: Path, name: str, trial, rec, cleaned, model, subject, ms: MarkerSet, static,
+                           R: np.ndarray, findings: list, checks: Checks, report: Report, truth: Path | None,
+                           nodes: int, ergometer: tuple, t0: float) -> float:
+    """One pedalling trial of a calibrated cyclist: inverse kinematics and dynamics, its checks,
+    the simulated cycle's grid and metadata (with the ergometer's outputs and EMG where it has an
+    ergometer file), written. Returns the time for the next stage's timing; raises what
+    `_process_subject` reports as the trial's failure."""
+    sid, label = subject.id, trial.label
+    n_overridden = len(checks.overridden)
+    tk = process_recording(rec, model, ms, rec.path, cleaned)
+    checks.enforce(plausibility.check_ik_residual(tk.marker_rms_by_name, rec.path),
+                   plausibility.check_joint_angles({"hip_flexion": tk.q[:, 3], "knee_flexion": tk.q[:, 6],
+                                          "ankle_dorsiflexion": tk.q[:, 7]}, rec.path, unit="rad"),
+                   plausibility.check_pedal_load(tk.force_on_foot, subject.mass, rec.path))
+    t0 = report.timed("IK + ID", t0)
+    index, bounds = choose_cycle(tk, rec.path)
+    grid = grid_table(tk, model, bounds, nodes)
+    grid = grid.assign(**pelvis_columns(static, cleaned if cleaned is not None else rec, ms,
+                                        bounds[0] + grid.time_s.to_numpy()))
+    c = trial.condition
+    # measured, and checked against the label (the right pedal's torque twice over: the
+    # conditions are whole-crank torques, the lab records one pedal)
+    measured = cycle_cadence_and_torque(
+        tk.time, 2 * crank_torque(tk.force_on_foot, tk.spindle, tk.circle), bounds)
+    warnings = label_warnings(c, measured, name)
+    report.warnings += warnings
+    meta = {"subject": sid, "trial": label, "task": "pedalling", "source": str(rec.path),
+            "cadence_rpm": c.cadence_rpm, "torque_nm": c.torque_nm, "power_w": c.power_w,
+            "cycle_index": index, "cycle_start_s": bounds[0], "cycle_end_s": bounds[1],
+            "duration_s": bounds[1] - bounds[0], "nodes": nodes,
+            "crank_length_m": float(tk.circle.radius),
+            "pedal_distance_m": 2 * math.pi * float(tk.circle.radius),
+            "model_mass_kg": model.mass, "mtu_scale": model.mtu_scale,
+            "model_file": f"{sid}_model.json", "study_condition": trial.in_study,
+            **{f"measured_{k}": v for k, v in measured.items()}, "warnings": warnings,
+            "lab_frame_rotation": R.tolist(),
+            "checks_overridden": [f"{f.check}: {f.message}" for f in findings + checks.overridden[n_overridden:]]}
+    if ergometer[0] is not None:
+        meta |= _ergometer_outputs(out, name, tk, bounds, *ergometer)
+        left_out = [c["warning"] for c in meta.get("emg", {}).get("left_out", {}).values()]
+        report.warnings += left_out
+        meta["warnings"] = warnings + left_out
+    meta = add_ankle_checks(meta, grid, out / f"{name}.csv")
+    if truth and (truth / sid / f"{name}.csv").is_file():
+        report.validation.append(_validate_against_truth(truth, sid, label, tk, bounds))
+    write_trial(out, name, grid, meta)
+    return report.timed("cycle + write", t0)
+
+
+def _write_isometric_trial(out: Path, sid: str, model, static, ms: MarkerSet, report: Report, nodes: int) -> None:
+    """The isometric task of the cyclist, in its calibrated model's static posture, written; a
+    failure is reported, not raised."""
+    try:
+        tk = isometric_trial(model, _static_hip(model, static, ms), nodes)
+        grid = grid_table(tk, model, (0.0, pipeline_settings.ISOMETRIC_DURATION_S), nodes)
+        meta = {"subject": sid, "trial": "isometric", "task": "isometric",
+                "duration_s": pipeline_settings.ISOMETRIC_DURATION_S, "nodes": nodes,
+                "peak_external_force_n": isometric_peak_force(model), "pedal_distance_m": 0.0,
+                "model_mass_kg": model.mass, "mtu_scale": model.mtu_scale,
+                "model_file": f"{sid}_model.json"}
+        if not np.isfinite(grid.select_dtypes("number").to_numpy()).all():
+            raise ValueError("the isometric task has non-finite values")
+        write_trial(out, f"{sid}_isometric", grid, meta)
+        report.processed.append(f"{sid}_isometric")
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        report.failed[f"{sid}_isometric"] = f"{sid}_model.json: isometric task failed: {exc}"
 
 
 def _with_crank_spindle(rec, trial, subject, ms: MarkerSet, static):
@@ -413,7 +433,7 @@ def _ergometer_outputs(out: Path, name: str, tk, bounds, crank, erg) -> dict:
     reading = [n for n in crank.recording.notes if n not in crank.notes] + list(erg.notes)
     meta = {"crank_from_angle": crank.summary(), "ergometer_file": erg.path, "reading_notes": reading,
             "crank_from_angle_file": f"crank/{name}.csv"}
-    # the foot markers and the computed spindle, to look at the fit against (pipelines.figures.emg)
+    # the foot markers and the computed spindle, to look at the fit against (pipelines.figures.emg_figure)
     rec = crank.recording
     cols = {"time_s": rec.marker_time}
     for m in (*crank.foot_markers, *crank.spindle_markers[:1]):

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipelines.processing import pipeline_settings as ps
+from pipelines.processing import pipeline_settings
 from pipelines.processing.processed import load_trial
 from pipelines.study.emg_comparison import (ACTIVE_FLOOR, BURST_THRESHOLD, EMG_DELAY_S, TONIC_FLOOR,
                                             compared_channels)
@@ -37,25 +37,25 @@ def _route_lines(meta: dict) -> list[str]:
         *[f"  - {_file_names(n)}" for n in meta.get("reading_notes", [])],
         "- The crank from the foot alone: the foot's point whose path is most nearly a circle (the "
         f"spindle) circles a {1000 * c['foot_circle_radius_m']:.1f} mm crank to {1000 * c['foot_circle_rms_m']:.1f} mm "
-        f"RMS (bound {1000 * ps.CRANK_CIRCLE_MAX_RMS_M:g} mm: a rigid shoe keeps it within a millimetre or two; "
-        f"and within {100 * ps.CRANK_LENGTH_TOLERANCE:.0f} % of the subject file's {1000 * c['crank_length_m']:.1f} mm).",
+        f"RMS (bound {1000 * pipeline_settings.CRANK_CIRCLE_MAX_RMS_M:g} mm: a rigid shoe keeps it within a millimetre or two; "
+        f"and within {100 * pipeline_settings.CRANK_LENGTH_TOLERANCE:.0f} % of the subject file's {1000 * c['crank_length_m']:.1f} mm).",
         f"- The angle channel's zero from the ergometer alone: the crank forces' direction, taken as "
         f"vertical, puts it {deg(c['angle_zero_rad']):.1f} deg past the instrumented crank's top dead centre "
-        f"(concentration {c['force_direction_concentration']:.3f}, bound {ps.CRANK_FORCE_MIN_CONCENTRATION:g}; "
+        f"(concentration {c['force_direction_concentration']:.3f}, bound {pipeline_settings.CRANK_FORCE_MIN_CONCENTRATION:g}; "
         "as accurate as the force is vertical where it is large, some degrees); the tangential channel drives "
         f"the crank when {'positive' if c['tangential_sign'] > 0 else 'negative'}, the radial is positive "
         f"{'outward' if c['radial_sign'] > 0 else 'toward the crank centre'}.",
-        f"- Alignment: the cadences (below {ps.CADENCE_LOWPASS_HZ:g} Hz) correlate best with the ergometer's clock "
+        f"- Alignment: the cadences (below {pipeline_settings.CADENCE_LOWPASS_HZ:g} Hz) correlate best with the ergometer's clock "
         f"{c['cadence_offset_s']:+.3f} s from the markers' (r {c['cadence_r']:.2f}, {c['cadence_margin']:.2f} above any "
-        f"other peak a second away; bound {ps.CRANK_FIT_MIN_MARGIN:g}); with the zero fixed, the foot's crank angle "
+        f"other peak a second away; bound {pipeline_settings.CRANK_FIT_MIN_MARGIN:g}); with the zero fixed, the foot's crank angle "
         f"meets the channel's at {c['offset_s']:+.3f} s, to {deg(c['angle_rms_rad']):.1f} deg RMS (bound "
-        f"{ps.CRANK_ANGLE_MAX_RMS_DEG:g} deg), and the other crank's match lies {c['side_margin_rev']:.2f} "
-        f"revolutions further away (bound {ps.CRANK_SIDE_MIN_MARGIN_REV:g}): the forces follow the markers' crank. "
+        f"{pipeline_settings.CRANK_ANGLE_MAX_RMS_DEG:g} deg), and the other crank's match lies {c['side_margin_rev']:.2f} "
+        f"revolutions further away (bound {pipeline_settings.CRANK_SIDE_MIN_MARGIN_REV:g}): the forces follow the markers' crank. "
         "An error of the offset would move every EMG timing by the crank's angle in that time "
         f"({deg(2 * np.pi * meta['measured_cadence_rpm'] / 60) / 1000:.2f} deg per ms here), while the EMG's "
         "timing against the instrumented crank itself needs no offset (both are on the ergometer's clock).",
         f"- The spindle: with the stated crank length, it lies {1000 * c['fit_rms_m']:.1f} mm (RMS) from its circle "
-        f"(bound {1000 * ps.CRANK_FIT_MAX_RESIDUAL_M:.0f} mm); crank centre at "
+        f"(bound {1000 * pipeline_settings.CRANK_FIT_MAX_RESIDUAL_M:.0f} mm); crank centre at "
         f"({', '.join(f'{1000 * v:.0f}' for v in c['crank_centre_m'])}) mm in the lab.",
     ]
 
@@ -145,7 +145,7 @@ def emg_section(emg_table: pd.DataFrame, processed: Path, out: Path) -> list[str
     L = ["## The measured EMG against the predicted activations", "",
          "A real cyclist's surface EMG, recorded beside the motion, held against the activations the "
          "model predicts for the same crank cycle. The EMG: band-pass "
-         f"{ps.EMG_BAND_HZ[0]:g}-{ps.EMG_BAND_HZ[1]:g} Hz, full-wave rectified, {ps.EMG_ENVELOPE_HZ:g} Hz "
+         f"{pipeline_settings.EMG_BAND_HZ[0]:g}-{pipeline_settings.EMG_BAND_HZ[1]:g} Hz, full-wave rectified, {pipeline_settings.EMG_ENVELOPE_HZ:g} Hz "
          "low-pass (the linear envelope; sources in pipelines/processing/pipeline_settings.py), taken over "
          "the trial's whole crank cycles on the markers' clock and divided by the peak of its mean over "
          "them. A prediction: the muscle's units' activations weighted by their F0. Both curves are "

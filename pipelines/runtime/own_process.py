@@ -9,7 +9,7 @@ inline, so a call inside one does not start another.
 """
 from __future__ import annotations
 
-import multiprocessing as mp
+import multiprocessing
 import os
 from concurrent.futures import Future, ProcessPoolExecutor
 from importlib import import_module
@@ -38,7 +38,7 @@ class OwnProcess:
     calls have."""
 
     def __init__(self):
-        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"), initializer=_mark)
+        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_mark)
         self.open = True
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future:

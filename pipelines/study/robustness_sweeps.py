@@ -119,15 +119,15 @@ def input_factors() -> tuple[dict[str, tuple], dict[str, Any], Callable | None, 
         return {}, {}, None, ("input factors (mesh, ankle and knee range) left out: "
                               "pipelines/study/robustness_inputs.py is not in this checkout")
     try:
-        from pipelines.study import robustness_inputs as ri
+        from pipelines.study import robustness_inputs
     except ImportError as exc:
         return {}, {}, None, (f"input factors (mesh, ankle and knee range) left out: "
                               f"pipelines.study.robustness_inputs cannot be imported ({exc})")
-    defaults = dict(getattr(ri, "INPUT_DEFAULTS", {}))
-    if "nodes" in ri.INPUT_FACTORS and "nodes" not in defaults:
+    defaults = dict(getattr(robustness_inputs, "INPUT_DEFAULTS", {}))
+    if "nodes" in robustness_inputs.INPUT_FACTORS and "nodes" not in defaults:
         from pipelines.processing.pipeline_settings import NODES
         defaults["nodes"] = NODES
-    return dict(ri.INPUT_FACTORS), defaults, ri.prepare_inputs, ""
+    return dict(robustness_inputs.INPUT_FACTORS), defaults, robustness_inputs.prepare_inputs, ""
 
 
 def all_factors() -> list[str]:
