@@ -190,8 +190,8 @@ LEG_MUSCLES = MuscleSet("leg", (
     description="the triceps surae (each as two fibre-type units), tibant_r, the vasti, rectus "
                 "femoris and the hamstrings (one mixed unit each)",
     # the scaling rule with these muscles and the knee driven by them, as for STUDY_MUSCLES:
-    # 0.1295648 / 1.114222
-    s_meta=0.116283)
+    # 0.1290968 / 1.071740
+    s_meta=0.120455)
 MUSCLE_SETS: dict[str, MuscleSet] = {s.name: s for s in (STUDY_MUSCLES, TRICEPS_SURAE, LEG_MUSCLES)}
 
 
