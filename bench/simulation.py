@@ -10,7 +10,9 @@ seconds from Ctrl-C (SIGINT to the process group) to the exit of a batch on a Da
 whose first result is cached and whose second solve is under way (bench/interrupted_batch.py, the
 program tests/test_batch.py interrupts to check what it leaves; about 8 s here with its start-up).
 Writes paper/results/bench_simulation.csv (task, stage, seconds, ipopt_iterations; per-simulation
-stages are medians, with their iteration counts) and prints the machine's load, since on a
+stages are medians, with their iteration counts; then, unless `--no-conversion`, the study's
+structure converted and its solver made at 50, 100 and 200 nodes: `conversion`) and prints the
+machine's load, since on a
 shared machine every time is inflated by it. Needs processed trials (python -m
 pipelines.processing).
 """
@@ -92,6 +94,31 @@ def bench(processed: Path, task: str, trials: list[str], repeats: int, route: st
             {"task": task, "stage": "warm_total", "seconds": med("total"), "ipopt_iterations": it}]
 
 
+#: intervals at which a structure's conversion to CasADi and its Ipopt solver's creation are
+#: timed: the study's 50, and twice and four times as many (the robustness sweep's nodes)
+CONVERSION_NODES = (50, 100, 200)
+
+
+def conversion(nodes: tuple[int, ...] = CONVERSION_NODES) -> list[dict]:
+    """The study's structure (slow-fast, the metabolic cost) built at each number of intervals,
+    converted to CasADi and its Ipopt solver made, with no saved conversion to load (a process's
+    first simulation of a structure): the task `structure at N nodes`, stages `build` (Pyomo's
+    declaration and discretisation), `convert` and `solver creation`."""
+    from model.ocp import build_model
+    from solving.compiled_route import compile_model
+    rows = []
+    for n in nodes:
+        t0 = time.perf_counter()
+        m = build_model("slow-fast", "meta", nodes=n)
+        build = time.perf_counter() - t0
+        cp = compile_model(m, cache_dir=None)
+        stages = {"build": build, "convert": cp.seconds["convert_s"], "solver creation": cp.seconds["solver_s"]}
+        print(f"structure at {n} nodes: " + ", ".join(f"{k} {v:.2f} s" for k, v in stages.items()))
+        rows += [{"task": f"structure at {n} nodes", "stage": k, "seconds": v, "ipopt_iterations": ""}
+                 for k, v in stages.items()]
+    return rows
+
+
 def ctrl_c_to_exit(processed: Path) -> list[dict]:
     """The row `ctrl_c_to_exit`: one interrupted batch (bench/interrupted_batch.py)."""
     import tempfile
@@ -117,6 +144,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--solver-route", choices=["compiled", "reference"], default=None)
     ap.add_argument("--no-ctrl-c", dest="ctrl_c", action="store_false",
                     help="leave out the row ctrl_c_to_exit (an interrupted batch, about 8 s here)")
+    ap.add_argument("--no-conversion", dest="conversion", action="store_false",
+                    help="leave out the rows of a structure's conversion at 50, 100 and 200 nodes")
     ap.add_argument("--if-stale", action="store_true",
                     help="do nothing if --out was written by this code from these trials (a cached rerun)")
     return ap
@@ -145,6 +174,8 @@ def main(argv=None) -> int:
     rows = []
     for task, trials, muscles, tendon in TASKS:
         rows += bench(args.processed, task, TRIALS[trials], args.repeats, args.solver_route, muscles, tendon)
+    if args.conversion:
+        rows += conversion()
     if args.ctrl_c:
         rows += ctrl_c_to_exit(args.processed)
     df = pd.DataFrame(rows)
