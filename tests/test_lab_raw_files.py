@@ -135,6 +135,9 @@ def test_the_real_trial_is_processed_as_the_lab_wrote_it(real):
     warnings = " ".join(report.warnings)
     assert "DataRate 2000 Hz contradicts its time column" in warnings
     assert "L.Rad stays between" in warnings and "a dead crank" in warnings
+    # what the route found from the data asks nothing of the user: a finding, not a warning
+    assert "the ergometer's clock runs" not in warnings
+    assert any("the ergometer's clock runs +10.0" in f and "R.Tan drives the crank" in f for f in report.findings)
 
 
 def test_the_emg_envelopes_over_the_trial_cycles(real):

@@ -240,7 +240,9 @@ def fit_spindle(t_m: np.ndarray, R: np.ndarray, o: np.ndarray, t_angle: np.ndarr
 @dataclass(frozen=True)
 class CrankFromAngle:
     """A trial with its spindle computed: the recording the pipeline goes on with, the steps'
-    results, and what the route says about the trial (`notes`)."""
+    results, what the route found (`finding`: the clocks' offset, the angle's zero and direction,
+    the forces' signs, the crank; it asks nothing of the user) and what reading the ergometer
+    noted (`notes`: a dead crank's channels, for example)."""
 
     recording: object             # pipelines.recordings.Recording with the spindle and forces
     circle_radius_m: float        # step 1: the foot's spindle circle
@@ -249,6 +251,7 @@ class CrankFromAngle:
     alignment: Alignment          # step 3
     fit: SpindleFit               # step 4
     notes: tuple[str, ...]
+    finding: str = ""
     foot_markers: tuple[str, ...] = ()     # the markers the foot's poses came from
     spindle_markers: tuple[str, ...] = ()  # the computed ones added to the recording
 
@@ -355,7 +358,7 @@ def crank_from_angle(rec, erg, static, ms, crank_length: float, where: str) -> C
                       crank_length, circle.up, circle.forward, axial)
     result = CrankFromAngle(None, float(circle.radius), float(circle.rms_residual), zero, alignment, fit, ())
     Checks().enforce(*crank_findings(result, where))
-    notes = [f"{where}: the ergometer's clock runs {alignment.offset_s:+.3f} s from the markers' (the "
+    finding = (f"{where}: the ergometer's clock runs {alignment.offset_s:+.3f} s from the markers' (the "
              f"cadences correlate best at {alignment.cadence_offset_s:+.3f} s, r {alignment.cadence_r:.2f}, "
              f"{alignment.cadence_margin:.2f} above any other peak; then the foot's crank angle and the angle "
              f"channel {angle.name} agree to {np.degrees(alignment.angle_rms_rad):.1f} deg RMS); the channel "
@@ -368,8 +371,8 @@ def crank_from_angle(rec, erg, static, ms, crank_length: float, where: str) -> C
              f"{'outward' if zero.radial_sign > 0 else 'toward the crank centre'}; the foot's spindle circles "
              f"a {1000 * circle.radius:.1f} mm crank to {1000 * circle.rms_residual:.1f} mm RMS (the subject "
              f"file: {1000 * crank_length:.1f} mm) and lies {1000 * fit.rms_residual_m:.1f} mm (RMS) from the "
-             "stated crank's circle"]
-    notes += list(erg.notes)
+             "stated crank's circle")
+    notes = list(erg.notes)
     spindle = fit.spindle(np.interp(clean.marker_time + fit.offset_s, angle.time, phi))
     names = list(ms.spindle)
     markers = np.concatenate([rec.markers, np.repeat(spindle[:, None, :], len(names), axis=1)], axis=1)
@@ -383,4 +386,5 @@ def crank_from_angle(rec, erg, static, ms, crank_length: float, where: str) -> C
                                        f"{erg.radial.name} x {zero.radial_sign:+d}"],
                   analog_start_s=float(t_f[0]), path=f"{rec.path} + {Path(erg.path).name}",
                   notes=list(rec.notes) + notes)
-    return replace(result, recording=out, notes=tuple(notes), foot_markers=tuple(foot), spindle_markers=tuple(names))
+    return replace(result, recording=out, notes=tuple(notes), finding=finding, foot_markers=tuple(foot),
+                   spindle_markers=tuple(names))

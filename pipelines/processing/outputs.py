@@ -21,6 +21,7 @@ class Report:
     seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
     validation: list[dict] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)     # overridden checks, rotations, ...
+    findings: list[str] = field(default_factory=list)     # what the data decided, asking nothing of the user
     removed: list[str] = field(default_factory=list)      # stale outputs of earlier runs
 
     def timed(self, stage: str, t0: float) -> float:
@@ -36,11 +37,12 @@ class Report:
             self.seconds[k] += v
         self.validation += other.validation
         self.warnings += other.warnings
+        self.findings += other.findings
         self.removed += other.removed
 
     def to_json(self) -> str:
-        return json.dumps({"processed": self.processed, "failed": self.failed,
-                           "warnings": self.warnings, "removed": self.removed}, indent=1) + "\n"
+        return json.dumps({"processed": self.processed, "failed": self.failed, "warnings": self.warnings,
+                           "findings": self.findings, "removed": self.removed}, indent=1) + "\n"
 
 
 def write_trial(out: Path, name: str, grid: pd.DataFrame, meta: dict) -> None:

@@ -265,6 +265,7 @@ def _process_subject(subject, subject_file: Path, out: Path, ms: MarkerSet, repo
             if trial.ergometer is not None:  # no pedal markers: the spindle from the crank angle
                 rec, cranks[trial.label], ergometers[trial.label] = _with_crank_spindle(
                     rec, trial, subject, ms, static)
+                report.findings.append(cranks[trial.label].finding)
             elif ms.spindle_computed:
                 raise RecordingError(rec.path, f"marker set {ms.name} computes the spindle from the "
                                      "crank angle, and the subject file names no ergometer file for "
@@ -530,13 +531,21 @@ def main(argv=None) -> int:
         write_atomic(args.validation, lambda p: v.to_csv(p, index=False, float_format="%.4f"))
         print(f"validation against the truth -> {args.validation}")
         print(v.drop(columns=["cyclist"]).describe().loc[["mean", "max"]].round(3).to_string())
-    for w in report.warnings:
-        print(f"WARNING {w}", file=sys.stderr)
+    print_findings(report)
     for path in report.removed:
         print(f"removed stale {path} (not produced by this run)", file=sys.stderr)
     for name, why in report.failed.items():
         print(f"FAILED {name}: {why}", file=sys.stderr)
     return 1 if report.failed else 0
+
+
+def print_findings(report: Report) -> None:
+    """What the data decided (on stdout: it asks nothing of the user), then each warning (on
+    stderr, WARNING: a user must look at it)."""
+    for f in report.findings:
+        print(f"  found: {f}")
+    for w in report.warnings:
+        print(f"WARNING {w}", file=sys.stderr)
 
 
 def process_cyclist_folders(folders: list[Path], out: Path, options: Options = Options()) -> Report:
@@ -552,8 +561,7 @@ def process_cyclist_folder(folder: Path, out: Path, options: Options = Options()
     """Process one cyclist's folder (the real cyclist beside the virtual cohort); the Report."""
     report = Report()
     process_subject(Path(folder), out, load_marker_set(), report, options=options, folder_named_by_id=False)
-    for w in report.warnings:
-        print(f"WARNING {w}", file=sys.stderr)
+    print_findings(report)
     for name, why in report.failed.items():
         print(f"FAILED {name}: {why}", file=sys.stderr)
     return report
