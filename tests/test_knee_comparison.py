@@ -97,3 +97,19 @@ def test_the_factorial_is_the_studys_leg_beside_four_variants_of_knee_and_tendon
     assert {(s.knee, s.tendon.kind) for k, s in v.items() if k != "study"} == {
         ("actuator", "rigid"), ("actuator", "compliant"), ("muscles", "rigid"), ("muscles", "compliant")}
     assert all(s.muscles.name == "leg" for k, s in v.items() if k != "study")
+
+
+def test_the_section_is_out_of_date_when_the_comparisons_own_code_is_not_this_checkouts(tmp_path):
+    """The digest the runs file keeps covers the comparison's own module (and what it imports:
+    the EMG comparison and its delay), not only the simulations' code and the trials: a digest
+    of other comparison code is reported as out of date, naming `make knee`."""
+    from pipelines.study.tendon_comparison import inputs_digest
+    results = _write(tmp_path, goal_met=False)
+    processed = tmp_path / "processed"
+    (processed / "S01").mkdir(parents=True)
+    (processed / "S01" / "S01_70rpm_19.5Nm.csv").write_text("time_s\n0\n")
+    runs = results / "knee_runs.json"
+    for module, stale in (("pipelines.study.knee_comparison", False), ("pipelines.study.tendon_comparison", True)):
+        runs.write_text(json.dumps({"runs": {}, "emg_cyclists": ["S01"], "inputs": inputs_digest(processed, module)}))
+        text = "\n".join(knee_section(results / "knee_simulations.csv", runs, processed))
+        assert ("**Out of date:**" in text and "make knee" in text) == stale, module

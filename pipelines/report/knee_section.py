@@ -210,7 +210,8 @@ def knee_section(csv: Path, runs_json: Path | None = None, processed: Path | Non
     computed from other code or other processed trials than these (knee_runs.json's inputs)."""
     sims = pd.read_csv(csv)
     results = csv.parent
-    runs, stale = runs_and_staleness(runs_json, processed, "knee")
+    runs, stale = runs_and_staleness(runs_json, processed, "knee",
+                                      "pipelines.study.knee_comparison")
     L = ["## The knee driven by its muscles", "", *stale]
     r = runs.get("runs", {})
     L += ["The study's knee is an ideal actuator at no cost, and its Discussion names the lack of synergists and "

@@ -89,7 +89,8 @@ def tendon_section(csv: Path, runs_json: Path | None = None, processed: Path | N
     computed from other code or other processed trials than these (tendon_runs.json's inputs)."""
     comparison = pd.read_csv(csv)
     results = csv.parent
-    runs, stale = runs_and_staleness(runs_json, processed, "tendon")
+    runs, stale = runs_and_staleness(runs_json, processed, "tendon",
+                                      "pipelines.study.tendon_comparison")
     L = ["## What a compliant tendon changes", "", *stale]
     if not set(comparison.tendon) >= {"rigid", "compliant"}:
         return L + [f"{csv} holds only the {', '.join(sorted(set(comparison.tendon)))} tendon's runs.", ""]

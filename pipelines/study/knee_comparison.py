@@ -106,7 +106,7 @@ def run_comparison(processed: Path, out: Path, cache: Path, workers: int | None 
     the tables."""
     cyclists = emg_cyclists(processed)
     tables, legs, factorial = {}, [], []
-    runs = {"runs": {}, "emg_cyclists": cyclists, "inputs": inputs_digest(processed)}
+    runs = {"runs": {}, "emg_cyclists": cyclists, "inputs": inputs_digest(processed, __name__)}
     for name, s in variants(settings).items():
         whole = name in LEGS
         if not whole and not cyclists:

@@ -16,7 +16,7 @@ Table 1 go to OUT/tendon/<rigid|compliant>/; the comparison goes to OUT/results/
   (`tendon_share`) and the largest |df_T| against its bound;
 - tendon_claims.csv: each of the study's claims (pipelines.study.findings) under each tendon;
 - tendon_runs.json: the strain at F0, the s_meta each run used, what each run cost, and the
-  digest of what the runs came from (`inputs_digest`: the simulations' code and the processed
+  digest of what the runs came from (`inputs_digest`: the simulations' and this module's code and the processed
   trials), so that the report can say when they are no longer this checkout's.
 The report's section "What a compliant tendon changes" reads them (pipelines.report.tendon_section).
 """
@@ -44,15 +44,16 @@ PLANTARFLEXOR = "gasmed_r"
 RESULTS = ("tendon_table1.csv", "tendon_comparison.csv", "tendon_claims.csv", "tendon_runs.json")
 
 
-def inputs_digest(processed: Path) -> str:
-    """SHA-256 of what the comparison's simulations come from: the code a simulation runs
-    (pipelines.study.batch.code_version) and every file of the processed trials."""
+def inputs_digest(processed: Path, comparison: str = __name__) -> str:
+    """SHA-256 of what a comparison's files come from: the code a simulation runs
+    (pipelines.study.batch.code_version), the comparison's own module (`comparison`, with what it
+    imports: the EMG comparison, the statistics) and every file of the processed trials."""
     import hashlib
     from pipelines.study.batch import code_version
-    from solving.provenance import file_digests
+    from solving.provenance import code_digest, file_digests
     files = file_digests(sorted(Path(processed).glob("*/*")))
-    blob = json.dumps({"code": code_version(), "trials": sorted((Path(k).relative_to(processed).as_posix(), v)
-                                                                for k, v in files.items())})
+    blob = json.dumps({"code": code_version(), "comparison": code_digest([comparison]),
+                       "trials": sorted((Path(k).relative_to(processed).as_posix(), v) for k, v in files.items())})
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
