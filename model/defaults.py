@@ -190,8 +190,8 @@ LEG_MUSCLES = MuscleSet("leg", (
     description="the triceps surae (each as two fibre-type units), tibant_r, the vasti, rectus "
                 "femoris and the hamstrings (one mixed unit each)",
     # the scaling rule with these muscles and the knee driven by them, as for STUDY_MUSCLES:
-    # 0.1290968 / 1.071740
-    s_meta=0.120455)
+    # 0.1302129 / 1.085776
+    s_meta=0.119926)
 MUSCLE_SETS: dict[str, MuscleSet] = {s.name: s for s in (STUDY_MUSCLES, TRICEPS_SURAE, LEG_MUSCLES)}
 
 
@@ -268,7 +268,7 @@ COMPLIANT_TENDON = Tendon("compliant")
 # --- The knee (study 2.2: an ideal actuator; its Discussion: no synergists or antagonists) -----
 #: What drives the knee: "actuator" (the study's: an ideal torque at no cost, so the knee asks
 #: nothing of a muscle) or "muscles" (the muscle set's knee muscles, the ideal actuator kept as a
-#: reserve penalised as the ankle's: DEFAULT_RESERVE; model.ocp.add_knee_reserve).
+#: reserve penalised in the ankle's form: KNEE_RESERVE; model.ocp.add_knee_reserve).
 KNEE_SUPPORTS = ("actuator", "muscles")
 #: Pelvis tilt, rad (OpenSim's pelvis_tilt: the hip joint's flexion is the thigh's angle from
 #: vertical minus it), of a cyclist whose recording has no pelvis: the mean over the steady cycles
@@ -329,8 +329,9 @@ TRICEPS_SURAE_F0 = sum(reference_unit(m.name).F0 for m in TRICEPS_SURAE.split_mu
 class ReserveActuator:
     """An ideal torque actuator at a joint, as OpenSim's CMC and Moco reserve actuators: the
     cost adds weight x (1/T) int (tau_res / optimal_torque)^2 dt to J. The ankle's reserve (an
-    ankle support) and, with the knee driven by its muscles, the knee's ideal actuator
-    (KNEE_SUPPORTS) are penalised alike.
+    ankle support: DEFAULT_RESERVE) and, with the knee driven by its muscles, the knee's ideal
+    actuator (KNEE_SUPPORTS: KNEE_RESERVE) are penalised in this one form, each with its own
+    optimal torque.
 
     optimal_torque : N m. Its marginal cost, 2 tau_res / optimal_torque^2 per N m and second,
         exceeds that of a fully active plantarflexor (2 / its torque capacity, 35-200 N m over a
@@ -348,3 +349,18 @@ class ReserveActuator:
 
 
 DEFAULT_RESERVE = ReserveActuator()
+#: The knee's reserve when its muscles drive it: the ankle's form and weight, and its optimal
+#: torque chosen by the ankle's method (tried at 1, 3 and 10 N m on the cohort's and both real
+#: cyclists' trials, judged by tracking and by where the reserve acts). A quadratic reserve
+#: costs nothing at zero while a muscle's first newton metre costs a finite amount (the
+#: metabolic term is linear in activation), so the reserve always takes a baseline of about
+#: optimal_torque^2 times the muscles' marginal cost, whatever the knee's demand: at 10 N m
+#: 0.2-0.5 N m over the whole cycle, 5.0-5.1 % of the net knee torque where that torque is
+#: smallest (80 rpm, 14 N m). The knee's muscles suffice at every recorded pose, so the reason
+#: the ankle's reserve is cheap (a single plantarflexor that cannot give a sprint's torque) does
+#: not hold: at 3 N m the knee tracks as at 10 (at most 0.26 deg from the recording) with a
+#: tenth of the baseline; at 1 N m too, but where the muscles cannot give the knee's demand
+#: (the study's set, no knee extensor) the solution leaves the recorded knee angle by 7.8 deg
+#: (2.7 deg at 3 N m, 0.3 at 10) instead of closing the dynamics (Hicks et al. 2015,
+#: J Biomech Eng 137:020905: angle errors under 2-5 deg RMS).
+KNEE_RESERVE = ReserveActuator(optimal_torque=3.0)

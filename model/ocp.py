@@ -38,7 +38,7 @@ import pyomo.environ as pyo
 from model.activation import activation_rate
 from model.curves import tendon_length_from_force, tendon_length_rate
 from model.declaration import snapshot, structure_spec
-from model.defaults import (ANKLE_SUPPORTS, DEFAULT_RESERVE, DEFAULT_SETTINGS,
+from model.defaults import (ANKLE_SUPPORTS, DEFAULT_RESERVE, DEFAULT_SETTINGS, KNEE_RESERVE,
                             FIBRE_COMBINATIONS, SEATED_PELVIS_TILT, TRICEPS_SURAE_F0,
                             ReserveActuator, CostConstants, CurveParameters, ModelSettings, Tendon)
 from model.fibres import FibreType
@@ -302,9 +302,10 @@ def trial_pelvis_tilt(trial):
     return trial.meta.get("pelvis_tilt_rad", SEATED_PELVIS_TILT)
 
 
-def add_knee_reserve(m: pyo.ConcreteModel, reserve: ReserveActuator = DEFAULT_RESERVE) -> None:
+def add_knee_reserve(m: pyo.ConcreteModel, reserve: ReserveActuator = KNEE_RESERVE) -> None:
     """With the knee driven by its muscles (ModelSettings.knee "muscles"), the knee's ideal
-    actuator tau_act is a reserve penalised as the ankle's (`add_ankle_reserve`):
+    actuator tau_act is a reserve penalised in the ankle's form (`add_ankle_reserve`; its own
+    optimal torque, model.defaults.KNEE_RESERVE):
     J_knee_reserve = weight (1/T) int (tau_act / optimal_torque)^2 dt (trapezoid), added to J;
     the study's ideal actuator costs nothing, and its model has no such term (`build_model`)."""
     w = {t: m.h * (0.5 if t in (m.nodes[0], m.nodes[-1]) else 1.0) for t in m.nodes}
@@ -572,7 +573,7 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     add_activation_dynamics(m, curves)
     add_ankle_reserve(m, DEFAULT_RESERVE)
     if m.knee == "muscles":
-        add_knee_reserve(m, DEFAULT_RESERVE)
+        add_knee_reserve(m, KNEE_RESERVE)
     add_skeleton_dynamics(m)
     add_tracking(m)
     add_cost_integrals(m)

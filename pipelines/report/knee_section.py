@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from model.defaults import KNEE_RESERVE
 from pipelines.report.sweep_runs import runs_and_staleness
 from pipelines.study.statistics import CONDITION_ORDER, markdown_table
 
@@ -218,7 +219,8 @@ def knee_section(csv: Path, runs_json: Path | None = None, processed: Path | Non
           "antagonists at the ankle and knee as what restricted its comparisons with EMG. Here the reference "
           "model's knee muscles drive the knee (the vasti, rectus femoris and the hamstrings, one mixed unit each, "
           "their paths fitted over the hip's and knee's angles; the triceps surae split into fibre-type units; the "
-          "ideal actuator kept as a reserve penalised as the ankle's; `python -m pipelines.knee`). Runs: "
+          f"ideal actuator kept as a reserve penalised in the ankle's form, {KNEE_RESERVE.optimal_torque:g} N m "
+          "optimal torque: docs/modelling-choices.md says why; `python -m pipelines.knee`). Runs: "
           + "; ".join(f"{k} ({v.get('knee')} knee, {v.get('tendon')} tendon, {v.get('muscles')} muscles): "
                       f"{v.get('simulations')} simulations, {v.get('failed')} not solved, s_meta "
                       f"{_fmt(v.get('s_meta'), 6)} kg m/W" for k, v in r.items()) + ".", ""]
