@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Callable, Sequence
 from model.defaults import ModelSettings
 from model.muscle_sets import MuscleSetError
 from pipelines import REPOSITORY
+from pipelines.report.run_accounting import RunClock
 from pipelines.runtime.executor import add_scheduler_option, executor_note, make_executor
 from pipelines.runtime.stage_cache import Stage, stamp_path
 from pipelines.study.model_options import add_model_options, settings_from
@@ -64,6 +65,7 @@ class RunLog:
     study: StudyResult | None = None
     figures: list[Path] = field(default_factory=list)
     failed_figures: dict[str, str] = field(default_factory=dict)
+    result_figures_s: float = 0.0  # the result figures' drawing (or finding them current)
     real_cyclists: "RealCyclists | None" = None  # started before the stages (main)
     #: the real cyclists' process, kept open for figures drawn beside this one (`_draw`)
     beside: "OwnProcess | None" = None
@@ -357,7 +359,9 @@ def _study(args: Options, log: RunLog) -> None:
                           settings=args.settings, scheduler=args.scheduler, executor=ex)
         _summarise_batch(study, log)
         log.study = study
+        t0 = time.perf_counter()
         log.figures, log.failed_figures, figures_reused = _result_figures(args, study, ex)
+        log.result_figures_s = time.perf_counter() - t0
     if study.batch["solved"] == 0 and study.statistics_reused and figures_reused:  # nothing solved, nothing redrawn
         log.reused.add("simulations")
     for name, why in log.failed_figures.items():
@@ -484,9 +488,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MuscleSetError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    started = time.perf_counter()
     if _check_setup() != 0:
         return 1
     log = RunLog()
+    setup_check_s = time.perf_counter() - started
     timings: list[tuple[str, float]] = []
     try:  # they read nothing the virtual lab writes: they run beside it
         log.real_cyclists = _start_real_cyclists(args)
@@ -512,8 +518,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if log.study is not None:
             from pipelines.report.write import write_report
             try:
+                clock = RunClock(started, dict(timings), log.result_figures_s, setup_check_s)
                 report = write_report(args.out, log.study, dict(timings), args.processed,
-                                      args.out / "results" / "pipeline_validation.csv", log.failed_figures)
+                                      args.out / "results" / "pipeline_validation.csv", log.failed_figures, clock)
                 print(f"\nreport: {report}")
             except Exception as exc:  # noqa: BLE001
                 log.problems.append(f"report: {type(exc).__name__}: {exc}")
@@ -528,6 +535,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, seconds in timings:
         print(f"  {name:<{width}s} {seconds:8.2f} s" + ("  (up to date)" if name in log.reused else ""))
     print(f"  {'total':<{width}s} {sum(s for _, s in timings):8.2f} s")
+    if log.study is not None and log.study.batch.get("solved"):
+        from pipelines.report.run_accounting import load_accounting, summary
+        acc = load_accounting(args.out / "results")
+        if acc is not None:
+            print(f"  accounting: {summary(acc)} (paper/REPORT.md, Timings)")
     for p in log.problems:
         print(f"PROBLEM {p}", file=sys.stderr)
     return 1 if log.problems else 0

@@ -21,7 +21,10 @@ class Result:
     terms: dict[str, float]           # J and every scalar named Expression of the model (J_phy,
                                       # J_track, J_reserve, int_E, meta_term, ...: model.reporting)
     shares: dict[str, float]          # phy_share = s_phy J_phy / J; meta_share = meta part / J_phy
-    timings: dict[str, float]         # build_s, solve_s (Ipopt through cyipopt, with NL set-up)
+    # build_s; setup_s (the compiled problem made or loaded in this solve, 0 once a process has
+    # it; convert_s, solver_s or load_s then); solve_s and ipopt_cpu_s (Ipopt: wall and this
+    # thread's CPU; the reference route's NL set-up included); results_s
+    timings: dict[str, float]
     series: pd.DataFrame = field(repr=False)
     units: dict[str, str] = field(default_factory=dict)
     traceback: str = ""               # for status "error": where the exception was raised

@@ -57,8 +57,10 @@ def shares_of(terms: dict[str, float], m: pyo.ConcreteModel) -> dict[str, float]
     return shares
 
 
-def _solve_reference(m: pyo.ConcreteModel, options: dict | None) -> tuple[str, str, int, None]:
-    """Pyomo -> PyNumero's ASL -> cyipopt -> Ipopt."""
+def _solve_reference(m: pyo.ConcreteModel, options: dict | None,
+                     clock: dict[str, float]) -> tuple[str, str, int, None]:
+    """Pyomo -> PyNumero's ASL -> cyipopt -> Ipopt (its NL set-up, made at every solve, is counted
+    in the solve: `clock` is left as it is)."""
     from solving.routes import make_solver
     iterations = [0]
 
@@ -91,10 +93,18 @@ def compiled(m: pyo.ConcreteModel, options: dict | None = None):
     return cp
 
 
-def _solve_compiled(m: pyo.ConcreteModel, options: dict | None):
-    """Pyomo -> CasADi -> CasADi's Ipopt, from the model's current Params and variable values."""
+def _solve_compiled(m: pyo.ConcreteModel, options: dict | None, clock: dict[str, float]):
+    """Pyomo -> CasADi -> CasADi's Ipopt, from the model's current Params and variable values.
+    `clock` gets setup_s: the seconds this call spent making the model's compiled problem (its
+    conversion and solver, or their loading; 0 when this process had it), and convert_s and
+    solver_s when it made them."""
     from solving.compiled_route import solve_compiled
+    t0 = time.perf_counter()
+    before = m.__dict__.get("_compiled", {}).copy()
     cp = compiled(m, options)
+    clock["setup_s"] = time.perf_counter() - t0
+    if cp not in before.values():
+        clock |= {k: v for k, v in cp.seconds.items() if k in ("convert_s", "solver_s", "load_s")}
     status, message, iterations, _ = solve_compiled(cp)
     return status, message, iterations, cp
 
@@ -115,14 +125,16 @@ def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None =
         warnings.warn(f"compiled route unavailable in this process ({compiled_route_error()}): "
                       "solving by the reference route", stacklevel=2)
         route, run = "reference", _solve_reference
-    t0 = time.perf_counter()
-    cp = None
+    t0, cpu0 = time.perf_counter(), time.thread_time()
+    cp, clock = None, {"setup_s": 0.0}
     try:
-        status, message, iterations, cp = run(m, options)
+        status, message, iterations, cp = run(m, options, clock)
         trace = ""
     except Exception as exc:  # not Ipopt failing to converge (that returns a status): an error
         status, message, iterations, trace = "error", f"{type(exc).__name__}: {exc}", 0, traceback.format_exc()
-    solve_s = time.perf_counter() - t0
+    # Ipopt's own time: the compiled problem's making (clock's setup_s) is not the solve's
+    solve_s = time.perf_counter() - t0 - clock["setup_s"]
+    ipopt_cpu_s = max(time.thread_time() - cpu0 - clock["setup_s"], 0.0)
     terms, shares, series = {}, {}, pd.DataFrame()
     t1 = time.perf_counter()
     if status == "optimal":
@@ -135,6 +147,6 @@ def solve(m: pyo.ConcreteModel, options: dict | None = None, route: str | None =
     results_s = time.perf_counter() - t1
     return Result(status=status, message=message, iterations=iterations, seed=m.seed,
                   objective=terms.get("J", math.nan), terms=terms, shares=shares,
-                  timings={"build_s": getattr(m, "build_seconds", math.nan), "solve_s": solve_s,
-                           "results_s": results_s},
+                  timings={"build_s": getattr(m, "build_seconds", math.nan), **clock, "solve_s": solve_s,
+                           "ipopt_cpu_s": ipopt_cpu_s, "results_s": results_s},
                   series=series, traceback=trace, route=route)

@@ -13,6 +13,7 @@ import pandas as pd
 from pipelines import REPOSITORY
 from pipelines.runtime.atomic import write_text_atomic
 from pipelines.runtime.machine import machine_description
+from pipelines.report.run_accounting import RunClock, account, accounting_lines, keep_or_load
 from pipelines.report.velocity_section import report_lines
 from pipelines.study.run import StudyResult
 from pipelines.study.statistics import CONDITION_ORDER, markdown_table
@@ -357,15 +358,18 @@ def validation_section(validation: Path | None) -> list[str]:
             f"ankle torque RMSE {_fmt(v.ankle_torque_rmse_nm.max())} N m (r^2 at least {_fmt(v.ankle_torque_r2.min(), 4)})."]
 
 
-def timings_section(study: StudyResult, stage_seconds: dict[str, float], out: Path) -> list[str]:
-    """This run's stage times, what the results cost when they were computed, and the benchmarks
-    where they have run."""
+def timings_section(study: StudyResult, stage_seconds: dict[str, float], out: Path,
+                    accounting: list[str] = ()) -> list[str]:
+    """This run's stage times, the accounting of the run that computed the results
+    (pipelines.report.run_accounting), what the results cost when they were computed, and the
+    benchmarks where they have run."""
     batch = study.batch
     L = ["", "## Timings", "", "| stage | seconds |", "|---|---|"]
     L += [f"| {k} | {v:.1f} |" for k, v in stage_seconds.items()]
     L += [f"| total | {sum(stage_seconds.values()):.1f} |", "",
           f"This run's batch: {batch['solved']} solved and {batch['cached']} reused from "
           f"the cache on {batch['workers']} worker processes.", ""]
+    L += [*accounting, ""] if accounting else []
     L += computation_lines(study.sims)
     L += ["", "The study took about 15 minutes per optimisation (MATLAB + OpenSim + Ipopt)."]
     bench = out / "results" / "bench_simulation.csv"
@@ -385,9 +389,13 @@ def modelling_choices_section() -> list[str]:
 
 
 def write_report(out: Path, study: StudyResult, stage_seconds: dict[str, float], processed: Path,
-                 validation: Path | None = None, failed_figures: dict[str, str] | None = None) -> Path:
+                 validation: Path | None = None, failed_figures: dict[str, str] | None = None,
+                 clock: RunClock | None = None) -> Path:
     """paper/REPORT.md from a study's result (pipelines.study.run.StudyResult), the stages' times,
-    the processed trials and the pipeline's validation, one section after another."""
+    the processed trials and the pipeline's validation, one section after another. With the run's
+    `clock`, its accounting (pipelines.report.run_accounting) once the other sections are
+    composed: written beside the results when this run solved anything."""
+    t0 = time.perf_counter()
     from pipelines.processing.summary import summary_lines
     from pipelines.report.emg_section import emg_section
     from pipelines.report.real_cyclist_section import real_cyclist_section
@@ -396,7 +404,21 @@ def write_report(out: Path, study: StudyResult, stage_seconds: dict[str, float],
          + scaling_rule_lines(study.scaling, sims) + real_cyclist_section(sims, processed, out, stage_seconds)
          + emg_section(study.emg, processed, out) + sweeps_sections(out, processed) + no_isometric_note(sims) + figures_section(out) + quality_section(sims)
          + failures_section(sims, failed_figures or {}) + validation_section(validation)
-         + summary_lines(processed) + timings_section(study, stage_seconds, out) + modelling_choices_section())
+         + summary_lines(processed))
+    accounting = _accounting(study, out, clock, time.perf_counter() - t0) if clock is not None else []
+    L += timings_section(study, stage_seconds, out, accounting) + modelling_choices_section()
     path = out / "REPORT.md"
     write_text_atomic(path, "\n".join(L) + "\n")
     return path
+
+
+def _accounting(study: StudyResult, out: Path, clock: RunClock, report_s: float) -> list[str]:
+    """The accounting of this run if it solved anything (kept beside the results), else of the
+    run that computed them: the report's lines."""
+    solved = set(study.batch.get("solved_keys", []))
+    wall = time.perf_counter() - clock.started
+    acc = None
+    if solved:
+        rows = [r for r in study.rows.values() if r.get("cache_key") in solved]
+        acc = account(clock, rows, study.batch.get("startup_s"), report_s, wall)
+    return accounting_lines(keep_or_load(out / "results", acc), wall, bool(solved))

@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import platform
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -181,6 +182,7 @@ def run_job(job: Job, processed: Path, key: str) -> tuple:
              "pf1_type": job.fibre_types[0].name, "pf2_type": job.fibre_types[1].name,
              "muscles": job.muscles, "muscle_units": muscle_units(job),
              "wall_s": time.perf_counter() - t0, "computed_on": machine_description(),
+             "worker": f"{platform.node()}:{os.getpid()}",  # the run's accounting sums per worker
              "computed_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
     return result, extra
 
