@@ -93,6 +93,8 @@ M = [
      [EDITS + "::test_the_job_code_is_found_from_the_imports"]),
  ("cache-key-written-twice", "pipelines/study/batch.py", '            if not (cache / f"{key}.json").is_file():\n', "            if True:\n",
      ["tests/test_dask.py::test_two_runs_writing_one_key_leave_a_whole_pair"]),
+ ("heartbeat-cut-off-at-close", "pipelines/runtime/dask_worker.py", "        self._periodic.callback = heartbeat\n", "        pass\n",
+     ["tests/test_dask.py::test_a_closing_worker_waits_for_its_heartbeat"]),
  ("dask-workers-get-ctrl-c", "pipelines/runtime/dask_worker.py", "            os.setpgrp()\n            signal.signal(signal.SIGINT, signal.SIG_IGN)\n", "            pass\n",
      ["tests/test_batch.py::test_ctrl_c_stops_the_batch_at_once_and_caches_only_finished_solves"]),
  ("tendon-c3-0.25", "model/defaults.py", "    c3: float = 0.2\n", "    c3: float = 0.25\n", [TENDON + "::test_the_tendon_curve_is_opensims"]),

@@ -156,6 +156,53 @@ def test_dead_workers_and_errors_on_a_local_cluster(tmp_path):
     assert "Traceback (most recent call last)" in err and "in square_or_die" in err
 
 
+#: seconds the scheduler holds each heartbeat's reply after that beat's worker has begun to close
+#: (test_a_closing_worker_waits_for_its_heartbeat): its close reaches the step that closes its
+#: connections within milliseconds, so without the wait the beat is cut off
+HELD_REPLY_S = 0.3
+
+
+@pytest.mark.slow
+def test_a_closing_worker_waits_for_its_heartbeat(tmp_path, capfd):
+    """The LocalCluster closes while every worker has a heartbeat in flight: the scheduler
+    answers each beat only once its worker has begun to close (HELD_REPLY_S after), as a busy
+    worker reads its reply late. No worker reports a failure (pipelines.runtime.dask_worker.
+    HeartbeatEndsFirst: a worker waits for that reply before it closes its connections; without
+    it each worker logs "Failed to communicate with scheduler during heartbeat" and a traceback).
+    The workers' output is this process's (they inherit its stderr)."""
+    import asyncio
+
+    from dask_tasks import square_or_die
+    from distributed.core import Status
+    ex = DaskExecutor(workers=2)
+    held = set()   # workers whose beat the scheduler holds
+    try:
+        out = {o.key: o.value for o in ex.run(square_or_die, {"t1": (1, str(tmp_path)), "t2": (2, str(tmp_path))})}
+        scheduler = ex._cluster.scheduler
+        reply = scheduler.handlers["heartbeat_worker"]
+
+        async def reply_once_closing(**msg):
+            held.add(msg["address"])
+            deadline = time.monotonic() + 60  # a bound against a hang only
+            while time.monotonic() < deadline:
+                ws = scheduler.workers.get(msg["address"])
+                if ws is None or ws.status != Status.running:
+                    break
+                await asyncio.sleep(0.01)
+            await asyncio.sleep(HELD_REPLY_S)
+            return reply(**msg)
+
+        scheduler.handlers["heartbeat_worker"] = reply_once_closing
+        deadline = time.monotonic() + 60  # a bound against a hang only
+        while len(held) < 2 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert len(held) == 2, "the workers sent no heartbeat"
+    finally:
+        ex.close()
+    assert out == {"t1": 1, "t2": 4}
+    err = capfd.readouterr().err
+    assert "heartbeat" not in err and "Traceback" not in err and "ERROR" not in err, err
+
 @pytest.mark.slow
 def test_the_next_task_runs_while_the_caller_records_an_outcome(tmp_path):
     """A worker does not wait for this process: the next task is sent before the caller gets

@@ -177,8 +177,9 @@ class DaskExecutor:
                                              scheduler_kwargs={"dashboard": False},
                                              silence_logs=DASK_LOG_LEVEL)
                 self._client = Client(self._cluster, set_as_default=False)
-            from pipelines.runtime.dask_worker import DetachFromTerminal
+            from pipelines.runtime.dask_worker import DetachFromTerminal, HeartbeatEndsFirst
             self._client.register_plugin(DetachFromTerminal())
+            self._client.register_plugin(HeartbeatEndsFirst())
         self.startup_s = time.perf_counter() - t0
 
     def close(self) -> None:
@@ -277,7 +278,11 @@ def _close_local_cluster(cluster) -> None:
     The nannies are closed first, each killing its worker after CLOSE_TIMEOUT_S, and only then
     the cluster, which has nothing left to wait for. A cluster's own close cut short by a timeout
     (a worker still busy) would stay "closing", and distributed's exit hook then waits 10 s for it
-    before the process can end."""
+    before the process can end.
+
+    No worker logs an error on the way: each closing worker first waits for the reply to its
+    heartbeat in flight (pipelines.runtime.dask_worker.HeartbeatEndsFirst), and the scheduler
+    closes only after the workers."""
     import asyncio
 
     async def close_nannies(nannies):
