@@ -76,6 +76,14 @@ def test_its_code_changed_reruns(tmp_path, project, edit):
     assert _stage(tmp_path, project).up_to_date() is None
 
 
+
+def test_a_data_file_added_beside_its_code_reruns(tmp_path, project):
+    """A data file new beside a module the stage runs is part of its code from now on (the module
+    may read its folder's files): the stamp, made without it, no longer matches."""
+    _run(_stage(tmp_path, project), tmp_path)
+    (project / "pipelines" / "added.json").write_text("{}\n")
+    assert _stage(tmp_path, project).up_to_date() is None
+
 def test_code_it_does_not_import_changes_nothing(tmp_path, project):
     _run(_stage(tmp_path, project), tmp_path)
     (project / "pipelines" / "unrelated.py").write_text("x = 2\n")

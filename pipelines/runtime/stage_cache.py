@@ -73,17 +73,21 @@ class Stage:
         except (FileNotFoundError, ValueError):
             return None
 
+    def code_digests(self) -> dict[str, str]:
+        """{file (relative to root): SHA-256} of the code the stage runs, as it is now: the
+        files found from its modules (solving.provenance.code_files)."""
+        return {relative_name(f, self.root): sha256_file(f) for f in code_files(self.code, self.root)}
+
     def up_to_date(self) -> dict | None:
-        """The record stored by `done` if the stamp matches (same key, same code, every output
-        as written), else None."""
+        """The record stored by `done` if the stamp matches (same key, the same code files with
+        the same bytes: none edited, removed or new, every output as written), else None."""
         s = self._read()
-        if not s or s.get("key") != self.key():
+        if not s or s.get("key") != self.key() or s.get("code") != self.code_digests():
             return None
-        for digests, resolve in ((s.get("code", {}), Path(self.root).joinpath), (s.get("outputs", {}), Path)):
-            for path, digest in digests.items():
-                f = resolve(path)
-                if not f.is_file() or sha256_file(f) != digest:
-                    return None
+        for path, digest in s.get("outputs", {}).items():
+            f = Path(path)
+            if not f.is_file() or sha256_file(f) != digest:
+                return None
         return s.get("record", {})
 
     def begin(self) -> None:
@@ -94,7 +98,7 @@ class Stage:
         """Stamp the stage once its outputs (files, or folders of files) are whole; `record`
         (JSON-able: problems found, failed trials) is returned by `up_to_date` on reuse."""
         stamp = {"key": self.key(), "stage": self.name,
-                 "code": {relative_name(f, self.root): sha256_file(f) for f in code_files(self.code, self.root)},
+                 "code": self.code_digests(),
                  "outputs": file_digests(outputs), "record": record or {}}
         return write_text_atomic(self.stamp, json.dumps(stamp, indent=1, sort_keys=True) + "\n")
 
