@@ -6,6 +6,11 @@ re-solves exactly the simulations whose problem changed; with nothing changed it
 What was re-solved is read from the results cache itself: the entries that were not there before
 the rerun (solving.provenance and pipelines.study.batch decide what a key covers; nothing here
 lists it).
+
+And, fast (no solve): each kind of file a result can depend on (a module, a module imported only
+inside a function, a file a constant names, a data file beside a module, an input file), edited
+in a copy of the project, gives the result a new key and makes a stage on the same code stale;
+an edit of a file the job does not read changes neither.
 """
 import json
 import os
@@ -140,3 +145,156 @@ def test_the_results_cache_covers_how_a_result_is_written():
     from solving.provenance import PROJECT_ROOT, code_files
     rel = {p.relative_to(PROJECT_ROOT).as_posix() for p in code_files(JOB_CODE)}
     assert {"pipelines/study/result_files.py", "solving/result.py", "model/units.py"} <= rel
+
+
+# --- Every kind of file a result depends on ------------------------------------------------------
+# Fast (no solve): in a copy of the project's code and reference data, one file of each kind the
+# job's code reads is edited, and the key of a cached result (batch.cache_key, with the copy's
+# code_digest of JOB_CODE) and a stage stamped on the same code and the trial's files
+# (stage_cache.Stage, rooted in the copy) are compared before and after. What each kind covers is
+# found by solving.provenance from the code; nothing here lists the job's files.
+
+#: (kind, a file of that kind which the job's code reads, in the copy); each is reached that way
+#: only (test_each_kind_is_reached_by_that_kind_only)
+KINDS = [
+    ("a module", "model/curves.py"),
+    ("an import inside a function", "pipelines/processing/ankle_capacity.py"),
+    ("a file a constant names", "reference_data/models/LaiUhlrich2022.osim"),
+    ("a data file beside a module", "model/data/muscle_paths.json"),
+    ("a data file beside a module, named by no constant", "pipelines/recordings/markersets/virtual_lab.toml"),
+]
+#: files of the same kinds that the job's code does not read: an edit there changes nothing
+UNREAD = [
+    ("a module", "pipelines/figures/paper.py"),
+    ("a data file beside a module", "pipelines/virtual_lab/data/measured_kinematics.json"),
+    ("a file in the reference data", "reference_data/README.md"),
+]
+#: the job whose key is compared, and its input files: the processed trial's grid and metadata and
+#: the cyclist's model the metadata names
+JOB_TRIAL, MODEL_FILE = "C01_60rpm_13Nm", "C01_model.json"
+INPUTS = [f"{JOB_TRIAL}.csv", f"{JOB_TRIAL}.json", MODEL_FILE]
+#: an input of another job beside them
+OTHER_INPUT = "C01_100rpm_13Nm.csv"
+
+
+@pytest.fixture
+def edited(tmp_path):
+    """A copy of the project (_copy_project), a processed folder of constructed bytes for one
+    trial of C01 and another trial beside it, and a stage stamped on the job's code and the
+    trial's files. Yields state(), which gives (the job's cache key, whether the stage is up to
+    date), and the copy's and the processed folder's paths."""
+    from pipelines.runtime.stage_cache import Stage
+    from pipelines.study.batch import JOB_CODE, Job, cache_key
+    from solving.provenance import code_digest
+    project, processed = tmp_path / "project", tmp_path / "processed"
+    _copy_project(project)
+    folder = processed / "C01"
+    folder.mkdir(parents=True)
+    (folder / f"{JOB_TRIAL}.csv").write_text("t,crank_angle\n0.0,0.0\n")
+    (folder / f"{JOB_TRIAL}.json").write_text(json.dumps({"model_file": MODEL_FILE}))
+    (folder / MODEL_FILE).write_text('{"mass": 70.0}')
+    (folder / OTHER_INPUT).write_text("t,crank_angle\n0.0,1.0\n")
+    job = Job("x", "pedalling", JOB_TRIAL, "slow-fast", "meta")
+
+    def stage():
+        return Stage("job", tmp_path / "out" / ".stamp-job.json", inputs=[folder / n for n in INPUTS],
+                     code=JOB_CODE, root=project)
+
+    stage().done([], {"done": True})
+
+    def state():
+        return cache_key(job, processed, code_digest(JOB_CODE, project)), stage().up_to_date() is not None
+
+    yield state, project, folder
+
+
+def _append(f):
+    f.write_bytes(f.read_bytes() + b"\n")
+
+
+@pytest.mark.parametrize("kind, rel", KINDS, ids=[k for k, _ in KINDS])
+def test_an_edit_of_each_kind_of_file_the_job_reads_is_a_new_key(edited, kind, rel):
+    state, project, _ = edited
+    key, current = state()
+    assert current
+    _append(project / rel)
+    new_key, current = state()
+    assert new_key != key, f"{kind} ({rel}) edited: the results' key is the same"
+    assert not current, f"{kind} ({rel}) edited: the stage is still up to date"
+
+
+def test_a_data_file_added_beside_a_module_the_job_runs_is_a_new_key(edited):
+    """A file a module may read (it may list its data folder) is new: not only an edit is seen."""
+    state, project, _ = edited
+    key, _ = state()
+    (project / "model" / "data" / "added.json").write_text("{}\n")
+    new_key, current = state()
+    assert new_key != key and not current
+
+
+@pytest.mark.parametrize("name", INPUTS)
+def test_an_edit_of_an_input_file_is_a_new_key(edited, name):
+    state, _, folder = edited
+    key, _ = state()
+    f = folder / name
+    if name.endswith(".json"):  # still the metadata naming the model
+        f.write_text(json.dumps({**json.loads(f.read_text()), "edited": True}))
+    else:
+        _append(f)
+    new_key, current = state()
+    assert new_key != key, f"the input {name} edited: the results' key is the same"
+    assert not current, f"the input {name} edited: the stage is still up to date"
+
+
+@pytest.mark.parametrize("kind, rel", [*UNREAD, ("another job's input", None)],
+                         ids=[k for k, _ in UNREAD] + ["another job's input"])
+def test_an_edit_of_a_file_the_job_does_not_read_changes_nothing(edited, kind, rel):
+    state, project, folder = edited
+    before = state()
+    f = folder / OTHER_INPUT if rel is None else project / rel
+    _append(f)
+    assert state() == before, f"{kind} ({f.name}) edited: the key or the stage changed"
+
+
+def test_each_kind_is_reached_by_that_kind_only():
+    """The files KINDS edits stand for their kind: the module is imported at a module's top level,
+    the other module only inside functions of the job's code; the reference model lies outside
+    every package and only a module-level constant names it; the data files lie beside (or in the
+    data/ folder of) a module the job runs, the marker set's named by no module-level constant
+    (the muscle paths' also by one). And the job's code reads none of UNREAD."""
+    import ast
+    from pathlib import Path
+    from pipelines.study.batch import JOB_CODE
+    from solving.provenance import PROJECT_PACKAGES, PROJECT_ROOT, code_files
+    files = {p.relative_to(PROJECT_ROOT).as_posix(): p for p in code_files(JOB_CODE)}
+    kinds = dict(KINDS)
+    assert set(kinds.values()) <= set(files)
+    assert not {r for _, r in UNREAD} & set(files)
+    trees = {r: ast.parse(p.read_bytes()) for r, p in files.items() if r.endswith(".py")}
+
+    def imported(name, nested):
+        """Whether an import statement of the job's code, at a module's top level or inside a
+        function or class (`nested`), names `name`."""
+        for tree in trees.values():
+            top = {id(n) for n in tree.body}
+            for node in ast.walk(tree):
+                if isinstance(node, (ast.Import, ast.ImportFrom)) and (id(node) not in top) == nested:
+                    names = [a.name for a in node.names] + [getattr(node, "module", None) or ""]
+                    if any(name in n for n in names):
+                        return True
+        return False
+
+    def constants_naming(name):
+        return sorted(r for r, t in trees.items() for n in t.body
+                      if isinstance(n, (ast.Assign, ast.AnnAssign)) and name in ast.unparse(n))
+
+    assert imported("curves", nested=False)
+    assert imported("ankle_capacity", nested=True) and not imported("ankle_capacity", nested=False)
+    osim = Path(kinds["a file a constant names"])
+    assert osim.parts[0] not in PROJECT_PACKAGES and constants_naming(osim.name) == ["model/muscle_sets.py"]
+    assert constants_naming("muscle_paths.json") == ["model/muscle_paths.py"]
+    assert constants_naming("virtual_lab.toml") == []
+    for kind in ("a data file beside a module", "a data file beside a module, named by no constant"):
+        folder = Path(kinds[kind]).parent
+        beside = folder.parent if folder.name == "data" else folder
+        assert any(Path(r).parent == beside for r in trees), kind
