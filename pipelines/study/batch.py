@@ -255,47 +255,66 @@ def structure_of(job: Job) -> tuple:
     return len(job.fibre_types), structure_key_settings(job.settings, True)[0]
 
 
-def order_by_structure(jobs: list[Job]) -> list[Job]:
+def order_by_structure(jobs: list[Job], nodes: list | None = None) -> list[Job]:
     """The jobs in the order the workers take them: the first job of each model structure, the
-    structures with the most muscle units first, then the rest structure by structure, those
-    with the fewest units first. A structure's compiled solver costs seconds to make (about 4 s
-    for the triceps surae's 7 units, 2 s for the study's 3, saving included) and about one to
-    load once another process saved it (solving.compiled_route), and each worker keeps one built model per
-    structure (pipelines.study.one_simulation.model_for): so the workers compile different
-    structures at the start, the slowest at once, no compile lands at the batch's tail, and a
-    worker meets a structure it did not compile when its solver is long saved, not while
-    another worker is still making it."""
-    groups: dict[tuple, list[Job]] = {}
-    for j in jobs:
-        groups.setdefault(structure_of(j), []).append(j)
-    slowest_first = sorted(groups.values(), key=lambda g: -len(muscle_units(g[0])))
-    return [g[0] for g in slowest_first] + [j for g in reversed(slowest_first) for j in g[1:]]
+    structures with the most muscle units (then the most nodes, `nodes`: each job's trial's, for a
+    batch over trials of several grids) first, then the rest structure by structure, those
+    with the fewest first. A structure's compiled solver costs seconds to make (about 4 s
+    for the triceps surae's 7 units, 2 s for the study's 3, saving included; about linear in the
+    nodes) and about one to load once another process saved it (solving.compiled_route), and each
+    worker keeps one built model per structure (pipelines.study.one_simulation.model_for): so the
+    workers compile different structures at the start, the slowest at once, no compile lands at
+    the batch's tail, and a worker meets a structure it did not compile when its solver is long
+    saved, not while another worker is still making it."""
+    return [jobs[i] for i in _structure_order(jobs, nodes)]
 
 
-def run_batch(processed: Path, cache: Path, jobs: list[Job], workers: int | None = None,
+def _structure_order(jobs: list[Job], nodes: list | None = None) -> list[int]:
+    """order_by_structure's order, as positions in `jobs`."""
+    nodes = list(nodes) if nodes is not None else [None] * len(jobs)
+    groups: dict[tuple, list[int]] = {}
+    for i, (j, n) in enumerate(zip(jobs, nodes)):
+        groups.setdefault((structure_of(j), n), []).append(i)
+    slowest_first = sorted(groups.values(), key=lambda g: (-len(muscle_units(jobs[g[0]])), -(nodes[g[0]] or 0)))
+    return [g[0] for g in slowest_first] + [i for g in reversed(slowest_first) for i in g[1:]]
+
+
+def run_batch(processed: Path | list[Path], cache: Path, jobs: list[Job], workers: int | None = None,
               progress: bool = True, executor: Executor | None = None,
               scheduler: str | None = None) -> tuple[list[dict], dict]:
     """Run what the cache lacks on `executor`, or on make_executor(workers, scheduler): a Dask
     LocalCluster of `workers` processes by default, or the Dask cluster at `scheduler`
-    ("tcp://host:8786"). Only this
+    ("tcp://host:8786"). `processed`: the folder of the jobs' processed trials, or a list of one
+    folder per job (a sweep's input variants in one batch, so that no worker waits for the
+    last job of one variant before the next variant's start). Only this
     process writes the cache. Returns (scalars per job, stats). Ctrl-C stops it at once
     (KeyboardInterrupt propagates; finished results stay cached, nothing of an interrupted solve
     is). Two runs may share a cache folder (on one machine or on several): each result is
     written whole, once (record_outcome)."""
+    folders = ([Path(processed)] * len(jobs) if isinstance(processed, (str, os.PathLike))
+               else [Path(p) for p in processed])
+    if len(folders) != len(jobs):
+        raise ValueError(f"run_batch: {len(folders)} processed folders for {len(jobs)} jobs")
     cache.mkdir(parents=True, exist_ok=True)
     with file_lock(cache / RUN_LOCK, shared=True) as alone:  # alone: temporary files are stale
-        return _run_missing(processed, cache, jobs, workers, progress, executor, scheduler, alone)
+        return _run_missing(folders, cache, jobs, workers, progress, executor, scheduler, alone)
 
 
-def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | None, progress: bool,
+def _run_missing(folders: list[Path], cache: Path, jobs: list[Job], workers: int | None, progress: bool,
                  executor: Executor | None, scheduler: str | None, alone: bool) -> tuple[list[dict], dict]:
     version = code_version()
-    keys = {job.sim_id: cache_key(job, processed, version) for job in jobs}
-    clean_cache(cache, keys.values(), temporary=alone)
+    keys = [cache_key(job, folder, version) for job, folder in zip(jobs, folders)]
+    clean_cache(cache, dict.fromkeys(keys), temporary=alone)
     # one solve per cache key: two jobs of one key (the scaling rule's reference and the study's
     # own job of that trial) are one simulation
-    missing = {keys[j.sim_id]: j for j in jobs if not (cache / f"{keys[j.sim_id]}.json").is_file()}
-    todo = order_by_structure(list(missing.values()))
+    missing: dict[str, int] = {}
+    for i, key in enumerate(keys):
+        if not (cache / f"{key}.json").is_file():
+            missing[key] = i
+    todo = list(missing.values())
+    # several folders may hold several grids, each its own structure
+    grids = [trial_meta(folders[i], jobs[i].trial).get("nodes") for i in todo] if len(set(folders)) > 1 else None
+    todo = [todo[k] for k in _structure_order([jobs[i] for i in todo], grids)]
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()
     kinds: dict[str, int] = {}
@@ -308,7 +327,7 @@ def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | N
         machine_description()
         from tqdm import tqdm
         bar = tqdm(total=len(todo), desc="simulations", unit="sim", disable=not progress)
-        tasks = {keys[j.sim_id]: (j, processed, keys[j.sim_id]) for j in todo}
+        tasks = {keys[i]: (jobs[i], folders[i], keys[i]) for i in todo}
         ex = executor or make_executor(min(workers, len(tasks)), scheduler)
         try:
             for outcome in ex.run(run_job, tasks):
@@ -323,22 +342,22 @@ def _run_missing(processed: Path, cache: Path, jobs: list[Job], workers: int | N
             if executor is None:   # ours: close it (a LocalCluster's workers end here)
                 ex.__exit__(None, None, None)
     rows = []
-    for j in jobs:
-        path = cache / f"{keys[j.sim_id]}.json"
+    for j, key in zip(jobs, keys):
+        path = cache / f"{key}.json"
         if path.is_file():
             # the row is this job's, also when another job of the same key (same simulation) wrote it
             rows.append(json.loads(path.read_text()) | {"sim_id": j.sim_id, "task": j.task,
-                                                        "series_file": str(cache / f"{keys[j.sim_id]}.csv")})
+                                                        "series_file": str(cache / f"{key}.csv")})
         else:
-            crash = _crash_file(cache, keys[j.sim_id])
+            crash = _crash_file(cache, key)
             trace = crash.read_text() if crash.is_file() else ""
-            rows.append({**asdict(j), **errors.get(keys[j.sim_id], {}), "status": "error", "traceback": trace,
+            rows.append({**asdict(j), **errors.get(key, {}), "status": "error", "traceback": trace,
                          "message": trace.strip().splitlines()[-1] if trace else "no result"})
     # counted by key: two jobs of one key are one simulation
-    return rows, {"solved": len(todo), "cached": len(set(keys.values()) - set(missing)),
+    return rows, {"solved": len(todo), "cached": len(set(keys) - set(missing)),
                   "wall_s": time.perf_counter() - t0,
                   "workers": workers, "outcomes": kinds, **run_on,
-                  "solved_keys": sorted(missing), "job_keys": [keys[j.sim_id] for j in jobs]}
+                  "solved_keys": sorted(missing), "job_keys": keys}
 
 
 def merge_batch_stats(first: dict, second: dict) -> dict:
