@@ -171,19 +171,53 @@ def sweep_points(factor: str, processed: Path, inputs_root: Path, quick: bool = 
     if factor == SEED_FACTOR:
         values = _quick_values(SEEDS, 0) if quick else SEEDS
         return [Point(factor, s, s == 0, processed, settings, seed=int(s)) for s in values]
-    values, defaults, prepare, note = input_factors()
+    chosen, default_value = input_values(factor, processed, quick)
+    prepare = input_factors()[2]
+    points = [] if any(_same(v, default_value) for v in chosen) else [
+        Point(factor, default_value, True, processed, settings)]
+    for v in chosen:
+        default = _same(v, default_value)
+        folder = processed if default else Path(prepare(factor, v, inputs_root, seed=0))
+        points.append(Point(factor, v, default, folder, settings))
+    return sorted(points, key=lambda p: float(p.value))
+
+
+def input_values(factor: str, processed: Path, quick: bool = False) -> tuple[tuple, Any]:
+    """The values an input factor's sweep visits and its default (the study's own: for a range
+    the lab draws per cyclist, what its processed trials have, `measured_default`)."""
+    values, defaults, _, note = input_factors()
     if factor not in values:
         raise ValueError(f"unknown factor {factor!r}; known: {', '.join(all_factors())}" + (f" ({note})" if note else ""))
     if factor not in defaults:  # the lab draws it per cyclist: the default is what its data have
         defaults[factor] = measured_default(factor, processed)
     chosen = _quick_values(values[factor], defaults.get(factor)) if quick else values[factor]
-    points = [] if any(_same(v, defaults[factor]) for v in chosen) else [
-        Point(factor, defaults[factor], True, processed, settings)]
-    for v in chosen:
-        default = _same(v, defaults[factor])
-        folder = processed if default else Path(prepare(factor, v, inputs_root, seed=0))
-        points.append(Point(factor, v, default, folder, settings))
-    return sorted(points, key=lambda p: float(p.value))
+    return chosen, defaults[factor]
+
+
+def _prepare_input(factor: str, value, root: str) -> str:
+    """On a worker: one input variant's processed trials (made once: prepare_inputs)."""
+    return str(input_factors()[2](factor, value, Path(root), seed=0))
+
+
+def prepare_input_variants(factors: list[str], processed: Path, inputs_root: Path, executor,
+                           quick: bool = False) -> None:
+    """Every input variant the sweeps `factors` read, made beside each other on the executor's
+    workers before the sweeps (recording and processing a variant takes seconds, the workers
+    would otherwise wait while this process makes them one after another); a variant already
+    made returns at once. One that fails here is made again by its sweep, which reports why."""
+    if not inputs_module_present():
+        return
+    tasks = {}
+    for factor in factors:
+        if factor not in input_factors()[0]:
+            continue
+        try:
+            chosen, default = input_values(factor, processed, quick)
+        except Exception:  # noqa: BLE001 - its sweep fails with the reason
+            continue
+        tasks |= {f"{factor}={v}": (factor, v, str(inputs_root)) for v in chosen if not _same(v, default)}
+    for _ in executor.run(_prepare_input, tasks):
+        pass
 
 
 def measured_default(factor: str, processed: Path) -> float:
@@ -248,40 +282,47 @@ def run_factor(factor: str, processed: Path, cache: Path, inputs_root: Path, exe
     points = sweep_points(factor, processed, inputs_root, quick, settings)
     t_inputs = time.perf_counter() - t0
     # the scaling rule at every point, from its reference simulation (cached like any job); points
-    # whose reference settings agree share one
+    # whose reference settings agree share one. Every folder's references are one batch, and then
+    # every folder's simulations: no worker waits for the last job of one input variant
+    groups = _by_folder(points, lambda p: p.processed)
+    ref_jobs, ref_folders, ref_of, notes = [], [], {}, {}
+    for folder, pts in groups.items():
+        trial, notes[folder] = reference_trial(folder)
+        for k, s in enumerate(dict.fromkeys(_reference_settings(p) for p in pts)):
+            ref_of[folder, s] = len(ref_jobs)
+            ref_jobs.append(replace(reference_job(trial, s), sim_id=f"{reference_job(trial, s).sim_id}-{k}"))
+            ref_folders.append(folder)
+    ref_rows, _ = run_batch(ref_folders, cache, ref_jobs, workers, progress, executor=executor)
     refs = {}
-    for folder, pts in _by_folder(points, lambda p: p.processed).items():
-        trial, note = reference_trial(folder)
-        distinct = list(dict.fromkeys(_reference_settings(p) for p in pts))
-        jobs = [replace(reference_job(trial, s), sim_id=f"{reference_job(trial, s).sim_id}-{k}")
-                for k, s in enumerate(distinct)]
-        rows, _ = run_batch(folder, cache, jobs, workers, progress, executor=executor)
-        row_of = dict(zip(distinct, rows))  # run_batch keeps the jobs' order
+    for folder, pts in groups.items():
         for p in pts:
             declared = p.settings.resolved()
             if p.factor == "w_meta" and declared.cost_constants.s_meta is not None:
                 refs[p.key] = declared  # one factor at a time: the declared s_meta, this w_meta
             else:  # the rule again (the declared s_meta where it gives that)
-                refs[p.key] = rule_from_row(p.settings, row_of[_reference_settings(p)], note)[0]
+                row = ref_rows[ref_of[folder, _reference_settings(p)]]  # run_batch keeps the jobs' order
+                refs[p.key] = rule_from_row(p.settings, row, notes[folder])[0]
     t_refs = time.perf_counter() - t0 - t_inputs
-    tables, stats = [], {"solved": 0, "cached": 0}
-    for folder, pts in _by_folder(points, lambda p: p.processed).items():
-        jobs, owner = [], {}
+    jobs, folders, owner = [], [], {}
+    for folder, pts in groups.items():
         for p in pts:
             for j in point_jobs(p, refs[p.key], quick):
                 jobs.append(j)
+                folders.append(folder)
                 owner[j.sim_id] = p.key
-        rows, st = run_batch(folder, cache, jobs, workers, progress, executor=executor)
-        # a cached result keeps the sim_id it was first computed under (the study's): name it
-        # by this sweep's job (run_batch keeps the jobs' order)
-        rows = [r | {"sim_id": j.sim_id} for j, r in zip(jobs, rows)]
-        stats["solved"] += st["solved"]
-        stats["cached"] += st["cached"]
-        sims = simulations_table(rows, folder)
+    rows, stats = run_batch(folders, cache, jobs, workers, progress, executor=executor)
+    stats = {"solved": stats["solved"], "cached": stats["cached"]}
+    # a cached result keeps the sim_id it was first computed under (the study's): name it
+    # by this sweep's job (run_batch keeps the jobs' order)
+    rows = [r | {"sim_id": j.sim_id} for j, r in zip(jobs, rows)]
+    tables = []
+    for folder in groups:
+        mine = [r for r, f in zip(rows, folders) if f == folder]
+        sims = simulations_table(mine, folder)
         sims["point"] = [owner[s] for s in sims.sim_id]
-        sims["nodes"] = [_nodes(folder, r["trial"]) for r in rows]
-        sims["first_recruited"] = [first_recruited(r) for r in rows]
-        sims["cache_key"] = [r.get("cache_key") for r in rows]
+        sims["nodes"] = [_nodes(folder, r["trial"]) for r in mine]
+        sims["first_recruited"] = [first_recruited(r) for r in mine]
+        sims["cache_key"] = [r.get("cache_key") for r in mine]
         tables.append(sims)
     sims = pd.concat(tables, ignore_index=True)
     table = _rows(sims, points)
@@ -365,6 +406,8 @@ def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, f
     t0 = time.perf_counter()
     tables, sweeps, failed = [], {}, {}
     with contextlib.nullcontext(executor) if executor is not None else make_executor(workers, scheduler) as ex:
+        prepare_input_variants(names, processed, inputs_root, ex, quick)
+        t_prepared = time.perf_counter() - t0
         for f in names:
             try:
                 table, run = run_factor(f, processed, cache, inputs_root, ex, workers, quick, progress, settings)
@@ -381,7 +424,7 @@ def run_robustness(processed: Path, out: Path, cache: Path, inputs_root: Path, f
                       f"{run['wall_s']:.1f} s (dominated by {run['dominated_by']})")
     note = input_factors()[3]
     notes = ([note] if note else []) + [f"the sweep {f} could not run: {why}" for f, why in failed.items()]
-    runs = {"sweeps": sweeps, "wall_s": time.perf_counter() - t0, "workers": workers,
+    runs = {"sweeps": sweeps, "wall_s": time.perf_counter() - t0, "input_variants_s": t_prepared, "workers": workers,
             "scheduler": scheduler or "a Dask LocalCluster on this machine", "machine": machine_description(), "quick": quick,
             "notes": notes, "failed_sweeps": failed, "computed_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
     if not tables:
