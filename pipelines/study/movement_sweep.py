@@ -176,23 +176,32 @@ def run_map(processed: Path, out: Path, cache: Path, inputs_root: Path, executor
     points = [(sweep, s, folders[i]) for i, (sweep, s) in enumerate(variants) if i in folders]
     if not quick:
         points.append(("cadence_slope", {"ankle_range_slope_deg": 0.0}, Path(processed)))
-    rows, stats = [], {"solved": 0, "cached": 0}
-    for sweep, s, folder in points:
-        trial, note = reference_trial(folder)
-        ref_rows, st = run_batch(folder, cache, [reference_job(trial, settings, seed)], workers,
-                                 progress=False, executor=executor)
-        stats["solved"] += st["solved"]
-        stats["cached"] += st["cached"]
-        if ref_rows[0].get("status") != "optimal":
-            failed[json.dumps(s)] = f"the scaling rule's reference did not solve: {ref_rows[0].get('message')}"
+    # every variant's reference in one batch, then every variant's simulations in one: no worker
+    # waits for the last job of one variant before the next variant's start
+    refs = [(reference_trial(folder), folder) for _, _, folder in points]
+    ref_rows, st = run_batch([folder for _, folder in refs], cache,
+                             [reference_job(trial, settings, seed) for (trial, _), _ in refs], workers,
+                             progress=False, executor=executor)
+    stats = {"solved": st["solved"], "cached": st["cached"]}
+    jobs, folders, owner = [], [], []
+    for k, ((sweep, s, folder), ((_, note), _), ref) in enumerate(zip(points, refs, ref_rows)):
+        if ref.get("status") != "optimal":
+            failed[json.dumps(s)] = f"the scaling rule's reference did not solve: {ref.get('message')}"
             continue
-        ruled = rule_from_row(settings, ref_rows[0], note)[0]
+        ruled = rule_from_row(settings, ref, note)[0]
         conditions = (QUICK["conditions"] if quick else MAP_CONDITIONS) if sweep == "map" else None
-        jobs = _jobs(folder, ruled, conditions or _all_conditions(), cyclists)
-        got, st = run_batch(folder, cache, jobs, workers, progress, executor=executor)
-        stats["solved"] += st["solved"]
-        stats["cached"] += st["cached"]
-        rows += _rows(sweep, s, folder, [r | {"sim_id": j.sim_id} for j, r in zip(jobs, got)])
+        mine = _jobs(folder, ruled, conditions or _all_conditions(), cyclists)
+        jobs += mine
+        folders += [folder] * len(mine)
+        owner += [k] * len(mine)
+    got, st = run_batch(folders, cache, jobs, workers, progress, executor=executor)
+    stats["solved"] += st["solved"]
+    stats["cached"] += st["cached"]
+    rows = []
+    for k, (sweep, s, folder) in enumerate(points):
+        mine = [r | {"sim_id": j.sim_id} for j, r, o in zip(jobs, got, owner) if o == k]
+        if mine:
+            rows += _rows(sweep, s, folder, mine)
     t_sims = time.perf_counter() - t0 - t_inputs
     table = pd.DataFrame(rows, columns=COLUMNS)
     runs = {"wall_s": time.perf_counter() - t0, "inputs_s": t_inputs, "simulations_s": t_sims,
