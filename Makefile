@@ -59,10 +59,11 @@ knee: setup
 	$(PY) -m pipelines.reproduce
 
 # the movement map (after the study, whose trials and cache it reuses), and its figure for the README
+# (copied only when its bytes changed: the figure is drawn to the same bytes from the same results)
 map: setup
 	@[ -n "$$(ls data/processed/*/*.csv 2>/dev/null)" ] || $(PY) -m pipelines.reproduce
 	$(PY) -m pipelines.robustness --map $(if $(JOBS),--jobs $(JOBS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
-	cp paper/figures/movement_map.png docs/movement_map.png
+	@cmp -s paper/figures/movement_map.png docs/movement_map.png || cp paper/figures/movement_map.png docs/movement_map.png
 
 clean:
 	rm -rf $(VENV) $(PYOMO_DIR)

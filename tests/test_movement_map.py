@@ -76,3 +76,29 @@ def test_a_reduced_map_end_to_end(virtual_lab, tmp_path):
     runs = json.loads((out / "results" / "movement_map_runs.json").read_text())
     assert rc == 0 and runs["solved"] == 0
     assert {p: p.stat().st_mtime_ns for p in (tmp_path / "inputs").glob("*/inputs.json")} == stamps
+
+
+def _small_map_table() -> pd.DataFrame:
+    rows = [{"sweep": "map", "range_deg": r, "phase_deg": p, "slope_deg": 0.0, "condition": "60rpm_13Nm",
+             "cost": cost, "cyclist": "C01", "ratio": 0.6 + 0.02 * r + 0.01 * p + (cost == "meta"),
+             "status": "optimal"}
+            for r in (26.0, 44.0) for p in (0.0, 30.0) for cost in ("act", "meta")]
+    rows += [{"sweep": "cadence_slope", "range_deg": math.nan, "phase_deg": 0.0, "slope_deg": s,
+              "condition": "60rpm_13Nm", "cost": cost, "cyclist": "C01", "ratio": 1.1 - 0.1 * s,
+              "status": "optimal"} for s in (0.0, -3.0) for cost in ("act", "meta")]
+    return pd.DataFrame(rows)
+
+
+def test_the_map_figure_has_the_same_bytes_each_time_it_is_drawn(tmp_path):
+    """docs/movement_map.png is tracked: drawn again from the same table it must be the same file
+    (no library version or date in it), and a file that already holds those bytes is left alone."""
+    from pipelines.figures.movement_map import movement_map_figure
+    table, real = _small_map_table(), [{"phase_deg": 5.0, "range_deg": 40.0}]
+    first = movement_map_figure(table, real, tmp_path / "a")
+    again = movement_map_figure(table, real, tmp_path / "b")
+    assert [p.read_bytes() for p in first] == [p.read_bytes() for p in again]
+    png = first[0].read_bytes()
+    assert first[0].suffix == ".png" and b"Software" not in png and b"Matplotlib" not in png
+    written = [p.stat().st_mtime_ns for p in first]
+    movement_map_figure(table, real, tmp_path / "a")
+    assert [p.stat().st_mtime_ns for p in first] == written

@@ -3,6 +3,7 @@ atomic PNG/PDF/CSV output. Statistical figures (bars with error bars over cyclis
 line figures use matplotlib under the same theme."""
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -51,16 +52,42 @@ def _without_placeholder_layout(fig: plt.Figure) -> None:
         fig.set_layout_engine(None)
 
 
+#: what the PNGs carry beside their pixels: nothing that names the machine or the library's
+#: version (matplotlib writes "Software: Matplotlib version ..." by default), so the same figure
+#: gives the same bytes wherever it is drawn; the PDFs carry no creation date for the same reason
+PNG_METADATA = {"Software": None}
+PDF_METADATA = {"CreationDate": None}
+
+
+def _rendered(write) -> bytes:
+    buffer = io.BytesIO()
+    write(buffer)
+    return buffer.getvalue()
+
+
+def write_if_changed(path: Path, data: bytes) -> Path:
+    """Write `data` to `path` (atomically) unless the file holds these bytes already: a figure
+    drawn again from the same inputs leaves its files, and a checkout tracking them, untouched."""
+    path = Path(path)
+    try:
+        if path.stat().st_size == len(data) and path.read_bytes() == data:
+            return path
+    except FileNotFoundError:
+        pass
+    return write_atomic(path, lambda p: Path(p).write_bytes(data))
+
+
 def save_figure(fig: plt.Figure, data: pd.DataFrame, out_dir: Path, stem: str) -> list[Path]:
-    """Write `stem`.png (200 dpi), `stem`.pdf (vector) and `stem`.csv (the tidy data behind it)."""
+    """Write `stem`.png (200 dpi), `stem`.pdf (vector) and `stem`.csv (the tidy data behind it),
+    each byte for byte the same for the same figure (PNG_METADATA, PDF_METADATA), and each only
+    where its bytes changed (`write_if_changed`)."""
     out_dir = Path(out_dir)
     _without_placeholder_layout(fig)
     png = {"compress_level": PNG_COMPRESS_LEVEL}
-    paths = [
-        write_atomic(out_dir / f"{stem}.png", lambda p: fig.savefig(p, format="png", dpi=200, pil_kwargs=png)),
-        # no creation date: the same figure gives the same bytes on every run, as the PNG does
-        write_atomic(out_dir / f"{stem}.pdf", lambda p: fig.savefig(p, format="pdf", metadata={"CreationDate": None})),
-        write_atomic(out_dir / f"{stem}.csv", lambda p: data.to_csv(p, index=False)),
-    ]
+    files = {
+        "png": _rendered(lambda f: fig.savefig(f, format="png", dpi=200, pil_kwargs=png, metadata=PNG_METADATA)),
+        "pdf": _rendered(lambda f: fig.savefig(f, format="pdf", metadata=PDF_METADATA)),
+        "csv": data.to_csv(index=False).encode(),
+    }
     plt.close(fig)
-    return paths
+    return [write_if_changed(out_dir / f"{stem}.{ext}", content) for ext, content in files.items()]
