@@ -349,8 +349,9 @@ def _figures(args: Options, log: RunLog) -> None:
 
 def _study(args: Options, log: RunLog) -> None:
     """The study (pipelines.study.run.run_study: the batch, cached per simulation, and its
-    tables), then figures 2 and 4-7 and the real cyclist's, reused when simulations.csv, the
-    results' time series, the processed trials and the figures' code are unchanged."""
+    tables), then figures 2 and 4-7 and the real cyclist's, reused when what they draw
+    (`results_digest`: simulations.csv but its timings, the results' time series), the processed
+    trials and the figures' code are unchanged."""
     from pipelines.study.run import run_study
     with make_executor(args.jobs, args.scheduler) as ex:  # the batch's workers then draw the figures
         study = run_study(args.processed, args.out, args.cache, args.jobs, args.only,
@@ -378,14 +379,35 @@ def _summarise_batch(study: StudyResult, log: RunLog) -> None:
         log.problems.append(f"simulations: {(sims.status != 'optimal').sum()} failed")
 
 
+#: the columns of simulations.csv that say how long and where a result was computed, not what
+#: it is (no figure draws them)
+TIMING_COLUMNS = ("build_s", "solve_s", "wall_s", "computed_on", "computed_utc")
+
+
+def results_digest(study: StudyResult) -> str:
+    """SHA-256 of what the result figures draw: the simulations table but its TIMING_COLUMNS, and
+    each simulation's series by its bytes (not by its file's name, the cache key). So the results
+    taken again from the cache after an edit is undone, or solved again to the same bits, leave
+    the figures as they were drawn."""
+    import hashlib
+    h = hashlib.sha256()
+    sims = study.sims.drop(columns=[c for c in TIMING_COLUMNS if c in study.sims.columns])
+    h.update(sims.to_csv(index=False, float_format="%.6g").encode())
+    for sid in sorted(study.rows):
+        series = study.rows[sid].get("series_file")
+        h.update(f"\0{sid}\0".encode())
+        if series and Path(series).is_file():
+            h.update(hashlib.sha256(Path(series).read_bytes()).digest())
+    return h.hexdigest()
+
+
 def _result_figures(args: Options, study: StudyResult, executor=None) -> tuple[list[Path], dict[str, str], bool]:
     """The figures of the study's results (drawn on `executor`'s workers where they share this
     machine's files: pipelines.figures.result_figures.study_figures), or those the last run drew from
     the same results: (paths, {figure: why it failed}, reused)."""
-    series = [Path(r["series_file"]) for r in study.rows.values() if r.get("series_file")]
-    stage = Stage("result figures", stamp_path(args.out / "figures", "results"),
-                  inputs=[args.out / "results" / "simulations.csv", args.processed, *series],
-                  code=RESULT_FIGURES_CODE, options={"out": str(args.out), "processed": str(args.processed)})
+    stage = Stage("result figures", stamp_path(args.out / "figures", "results"), inputs=[args.processed],
+                  code=RESULT_FIGURES_CODE, options={"out": str(args.out), "processed": str(args.processed),
+                                                     "results": results_digest(study)})
     record = stage.up_to_date()
     if record is not None:
         print("  result figures up to date")

@@ -105,3 +105,23 @@ def test_the_process_that_hands_out_the_result_figures_loads_no_matplotlib():
     out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1],
                          capture_output=True, text=True, check=True).stdout
     assert out == "False\n"
+
+
+def test_the_result_figures_are_keyed_on_what_they_draw_not_on_timings_or_cache_file_names(tmp_path):
+    """Undoing an edit takes every result from the cache again (other solve times, other cache
+    files of the same bytes): the result figures' key stays, so they are not drawn again; a result
+    that changed changes it."""
+    from types import SimpleNamespace
+
+    from pipelines.reproduce import results_digest
+    for name in ("old", "new"):
+        (tmp_path / f"{name}.csv").write_text("time_s,a\n0,0.1\n1,0.2\n")
+    sims = pd.DataFrame({"sim_id": ["s1"], "ratio": [1.25], "solve_s": [0.2], "wall_s": [0.3],
+                         "computed_utc": ["2026-01-01 10:00"]})
+    before = SimpleNamespace(sims=sims, rows={"s1": {"series_file": str(tmp_path / "old.csv")}})
+    after = SimpleNamespace(sims=sims.assign(solve_s=0.5, wall_s=0.7, computed_utc="2026-01-02 11:00"),
+                            rows={"s1": {"series_file": str(tmp_path / "new.csv")}})
+    assert results_digest(before) == results_digest(after)
+    assert results_digest(SimpleNamespace(sims=sims.assign(ratio=1.3), rows=before.rows)) != results_digest(before)
+    (tmp_path / "new.csv").write_text("time_s,a\n0,0.1\n1,0.3\n")
+    assert results_digest(after) != results_digest(before)
