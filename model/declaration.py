@@ -33,6 +33,16 @@ def snapshot(m: pyo.ConcreteModel) -> tuple:
     return (comps, tuple(getattr(m, "reported_series", {}))), senses, exprs
 
 
+def declared_expressions(m: pyo.ConcreteModel) -> dict[int, tuple]:
+    """id(data) -> (data, expression) of every constraint and named Expression of `m` as its rules
+    made them: `build_model` records it before the cost (a user's function of the model) is
+    declared, so a converter may take a component's rule for its datas exactly where each still
+    holds the expression recorded here (solving.templates)."""
+    import pyomo.environ as pyo
+    return {id(d): (d, d.expr) for ctype in (pyo.Constraint, pyo.Expression)
+            for d in m.component_data_objects(ctype, descend_into=True)}
+
+
 def same_snapshot(a: tuple, b: tuple) -> bool:
     """Two snapshots of one model agree: the same components and senses, and the very same
     expression objects."""

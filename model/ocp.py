@@ -37,7 +37,7 @@ import pyomo.environ as pyo
 
 from model.activation import activation_rate
 from model.curves import tendon_length_from_force, tendon_length_rate
-from model.declaration import snapshot, structure_spec
+from model.declaration import declared_expressions, snapshot, structure_spec
 from model.defaults import (ANKLE_SUPPORTS, DEFAULT_RESERVE, DEFAULT_SETTINGS,
                             FIBRE_COMBINATIONS, SEATED_PELVIS_TILT, TRICEPS_SURAE_F0,
                             ReserveActuator, CostConstants, CurveParameters, ModelSettings, Tendon)
@@ -50,7 +50,7 @@ from model.muscle_sets import MuscleSetError, check_available
 from model.reporting import report
 from model.muscle_tendon_unit import fibre_length, fibre_velocity, normalised_shortening_velocity
 from model.units import Unit, problem_units
-from model.skeleton import derive, param_values, thigh_inputs
+from model.skeleton import ARGS, derive, evaluate, param_values, thigh_inputs
 
 JOINTS = ("knee", "ankle")
 COORD_OF = {"knee": "knee_flexion", "ankle": "ankle_dorsiflexion"}
@@ -134,15 +134,18 @@ def add_time_and_states(m: pyo.ConcreteModel, duration: float, nodes: int) -> No
 def _forward_differences_in_real_time(m: pyo.ConcreteModel) -> None:
     """Pyomo.DAE writes dx[t_k] = (x[t_k+1] - x[t_k]) / (t_k+1 - t_k) with the set's numbers;
     the same equations are re-declared with the step the Param m.h, so the derivatives are
-    per second of the trial and a new duration needs no rebuild."""
-    nxt = dict(zip(m.nodes[:-1], m.nodes[1:]))
+    per second of the trial and a new duration needs no rebuild. The next node is read by index
+    from the Param m.next_node (not looked up in a dict by the node's value), so the rule needs
+    nothing of the node but its index (solving.templates)."""
+    m.next_node = pyo.Param(m.interior, initialize=dict(zip(m.nodes[:-1], m.nodes[1:])), within=pyo.Any,
+                            doc="the node after each interval's first")
     pairs = ((m.dq, m.q), (m.du, m.u), (m.da, m.a)) + (((m.df_T, m.f_T),) if m.tendon.compliant else ())
     for dv, v in pairs:
         name = f"{dv.local_name}_disc_eq"
         keys = list(getattr(m, name).keys())
         m.del_component(name)
         m.add_component(name, pyo.Constraint(keys, rule=lambda m, i, t, dv=dv, v=v:
-                                             dv[i, t] == (v[i, nxt[t]] - v[i, t]) / m.h))
+                                             dv[i, t] == (v[i, m.next_node[t]] - v[i, t]) / m.h))
 
 
 #: Bounds of a compliant tendon's normalised force f_T = F_T / F0 (dimensionless): the tendon
@@ -325,7 +328,9 @@ def add_skeleton_dynamics(m: pyo.ConcreteModel) -> None:
     The thigh's inputs (w, alpha, v, b, g, F per node: `model.skeleton.thigh_inputs`) and the
     leg's segment parameters are mutable Params m.thigh[t, c] and m.leg[name]; the equations'
     common subexpressions are named Expressions m.skeleton_cse[k, t], so each is written to the
-    solver (and differentiated) once per node rather than at every use."""
+    solver (and differentiated) once per node rather than at every use. Each is declared by a rule
+    of its node alone, as every indexed component of the model is, so that a converter can call the
+    rule once with a placeholder for the node (solving.templates)."""
     eq = derive()
     m.INPUTS = pyo.RangeSet(0, 17)
     m.thigh = pyo.Param(m.t, m.INPUTS, initialize=0.0, mutable=True,
@@ -333,19 +338,25 @@ def add_skeleton_dynamics(m: pyo.ConcreteModel) -> None:
     m.LEG = pyo.Set(initialize=eq.params)
     m.leg = pyo.Param(m.LEG, initialize=0.0, mutable=True, doc="segment geometry (m), masses (kg), inertias (kg m^2)")
     m.kinematics = pyo.Constraint(m.JOINTS, m.interior, rule=lambda m, j, t: m.dq[j, t] == m.u[j, t])
+    inputs, leg = dict(zip(ARGS[6:], m.INPUTS)), set(eq.params)
+
+    def value(t):  # a name of the equations (model.skeleton.ARGS, PARAMS, x0, ...) at node t
+        args = {"q_k": lambda: m.q["knee", t], "q_a": lambda: m.q["ankle", t],
+                "u_k": lambda: m.u["knee", t], "u_a": lambda: m.u["ankle", t],
+                "tau_k": lambda: m.tau_act[t] + m.tau_mus["knee", t],
+                "tau_a": lambda: m.tau_mus["ankle", t] + m.tau_res[t]}
+        return lambda n: (args[n]() if n in args else m.thigh[t, inputs[n]] if n in inputs
+                          else m.leg[n] if n in leg else m.skeleton_cse[int(n[1:]), t])
+
+    # built subexpression by subexpression (all nodes of x0, then of x1, ...), each reading the
+    # earlier ones at its node
     m.SKELETON_CSE = pyo.RangeSet(0, eq.n_subexpressions - 1)
-    m.skeleton_cse = pyo.Expression(m.SKELETON_CSE, m.interior, initialize=0.0)
-    rows = {}
-    for t in m.interior:
-        def named(k, e, t=t):
-            m.skeleton_cse[k, t].set_value(e)
-            return m.skeleton_cse[k, t]
-        args = [m.q["knee", t], m.q["ankle", t], m.u["knee", t], m.u["ankle", t],
-                m.tau_act[t] + m.tau_mus["knee", t], m.tau_mus["ankle", t] + m.tau_res[t],
-                *(m.thigh[t, c] for c in m.INPUTS), *(m.leg[p] for p in eq.params)]
-        rows[t] = eq.terms(*args, sub=named)
+    m.skeleton_cse = pyo.Expression(m.SKELETON_CSE, m.interior, rule=lambda m, k, t: evaluate(
+        eq.subexpressions[k], value(t)))
     m.skeleton = pyo.Constraint([0, 1], m.interior, rule=lambda m, r, t: (
-        lambda M, f: M[2 * r] * m.du["knee", t] + M[2 * r + 1] * m.du["ankle", t] == f[r])(*rows[t]))
+        evaluate(eq.mass_matrix_terms[2 * r], value(t)) * m.du["knee", t]
+        + evaluate(eq.mass_matrix_terms[2 * r + 1], value(t)) * m.du["ankle", t]
+        == evaluate(eq.forcing_terms[r], value(t))))
 
 
 def consistent_velocities(q_exp: np.ndarray, h: float) -> np.ndarray:
@@ -577,6 +588,7 @@ def build_model(fibres: str | Sequence[FibreType] = "slow-fast", cost: str | Cal
     add_tracking(m)
     add_cost_integrals(m)
     add_last_controls(m)
+    m.declared_expressions = declared_expressions(m)  # what the rules made, before the cost
     m.J_phy = pyo.Expression(expr=cost_fn(m))
     J = m.s_phy * m.J_phy + m.s_track * m.J_track + m.J_reserve
     m.J = pyo.Objective(expr=J + m.J_knee_reserve if m.knee == "muscles" else J)

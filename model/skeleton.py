@@ -40,21 +40,44 @@ GENERATED = Path(__file__).resolve().parent / "skeleton_equations.py"
 
 @dataclass(frozen=True)
 class SkeletonEquations:
-    """M and f as callables of (q_k, q_a, u_k, u_a, tau_k, tau_a, *inputs(18), *params).
+    """M and f from (q_k, q_a, u_k, u_a, tau_k, tau_a, *inputs(18), *params), through sympy's
+    common subexpressions x0, x1, ...: each of `subexpressions`, `mass_matrix_terms` (M row-major,
+    4 entries) and `forcing_terms` (f, 2) is a function of the arguments and earlier
+    subexpressions it names (`evaluate`), so one entry can be built alone (the model declares each
+    subexpression at a node as a named Expression, by a rule: model.ocp.add_skeleton_dynamics).
 
-    `terms(*args, sub=None)` returns both (M row-major as 4 entries, f as 2); `sub(k, e)`, if
-    given, is applied to the k-th common subexpression e (of `n_subexpressions`) and returns what
-    later uses see, so the model can make them named Expressions (written and differentiated once)."""
+    `terms(*args, sub=None)` returns both (M as 4 entries, f as 2); `sub(k, e)`, if given, is
+    applied to the k-th common subexpression e (of `n_subexpressions`) and returns what later uses
+    see."""
 
-    terms: Callable
-    n_subexpressions: int
+    subexpressions: tuple[Callable, ...]
+    mass_matrix_terms: tuple[Callable, ...]
+    forcing_terms: tuple[Callable, ...]
     params: tuple[str, ...] = PARAMS
+
+    @property
+    def n_subexpressions(self) -> int:
+        return len(self.subexpressions)
+
+    def terms(self, *args, sub=None):
+        s = sub or (lambda k, e: e)
+        names = dict(zip(ARGS + self.params, args))
+        for k, fn in enumerate(self.subexpressions):
+            names[f"x{k}"] = s(k, evaluate(fn, names.__getitem__))
+        return ([evaluate(fn, names.__getitem__) for fn in self.mass_matrix_terms],
+                [evaluate(fn, names.__getitem__) for fn in self.forcing_terms])
 
     def mass_matrix(self, *args):
         return self.terms(*args)[0]
 
     def forcing(self, *args):
         return self.terms(*args)[1]
+
+
+def evaluate(fn: Callable, value: Callable[[str], object]):
+    """`fn` (a generated term) of the values `value(name)` of the names it takes."""
+    code = fn.__code__
+    return fn(*(value(n) for n in code.co_varnames[:code.co_argcount]))
 
 
 def param_values(leg: Leg) -> list[float]:
@@ -105,23 +128,26 @@ def symbolic_equations():
 
 
 def generated_source() -> str:
-    """Python source of `terms` from the symbolic result: sympy's common subexpressions x0, x1,
-    ... in order, each passed through `sub`, then M and f."""
+    """Python source of the equations from the symbolic result: sympy's common subexpressions
+    x0, x1, ... in order, then M and f, each a lambda of the names it uses (in ARGS, PARAMS, x0,
+    x1, ... order), its body as sympy prints it."""
     import sympy
     M, f = symbolic_equations()
     exprs = [M[i, j] for i in range(2) for j in range(2)] + [f[0], f[1]]
     replacements, reduced = sympy.cse(exprs, symbols=sympy.numbered_symbols("x"))
+    order = {n: k for k, n in enumerate(ARGS + PARAMS + tuple(str(x) for x, _ in replacements))}
+
+    def term(e) -> str:
+        names = sorted((str(s) for s in e.free_symbols), key=order.__getitem__)
+        return f"    lambda {', '.join(names)}: {sympy.sstr(e)},"
+
     lines = ['"""Generated from model/skeleton.py\'s derivation by `python -m pipelines.refit.skeleton_derivation`:',
              'do not edit."""',
              "from model.backend import cos, sin", "",
-             f"N_SUBEXPRESSIONS = {len(replacements)}", "", "",
-             f"def terms({', '.join(ARGS + PARAMS)}, sub=None):",
-             "    s = sub or (lambda k, e: e)"]
-    for k, (x, e) in enumerate(replacements):
-        lines.append(f"    {x} = s({k}, {sympy.sstr(e)})")
-    lines.append(f"    M = [{', '.join(sympy.sstr(e) for e in reduced[:4])}]")
-    lines.append(f"    f = [{', '.join(sympy.sstr(e) for e in reduced[4:])}]")
-    lines.append("    return M, f")
+             "#: the common subexpressions x0, x1, ... in order",
+             "SUBEXPRESSIONS = (", *(term(e) for _, e in replacements), ")",
+             "#: M, row-major", "MASS_MATRIX = (", *(term(e) for e in reduced[:4]), ")",
+             "FORCING = (", *(term(e) for e in reduced[4:]), ")"]
     return "\n".join(lines) + "\n"
 
 
@@ -133,7 +159,7 @@ def derive() -> SkeletonEquations:
     except ImportError as exc:
         raise ImportError(f"{GENERATED} is missing or broken ({exc}): write it with "
                           "`python -m pipelines.refit.skeleton_derivation`") from exc
-    return SkeletonEquations(terms=gen.terms, n_subexpressions=gen.N_SUBEXPRESSIONS)
+    return SkeletonEquations(gen.SUBEXPRESSIONS, gen.MASS_MATRIX, gen.FORCING)
 
 
 def thigh_inputs(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, leg: Leg,

@@ -2,72 +2,78 @@
 do not edit."""
 from model.backend import cos, sin
 
-N_SUBEXPRESSIONS = 61
-
-
-def terms(q_k, q_a, u_k, u_a, tau_k, tau_a, w1, w2, w3, alpha1, alpha2, alpha3, v1, v2, v3, b1, b2, b3, g1, g2, g3, F1, F2, F3, ankle_x, ankle_y, ankle_z, cs_x, cs_y, cs_z, cf_x, cf_y, cf_z, spindle_x, spindle_y, spindle_z, m_s, m_f, Is_x, Is_y, Is_z, If_x, If_y, If_z, sub=None):
-    s = sub or (lambda k, e: e)
-    x0 = s(0, sin(q_a))
-    x1 = s(1, cos(q_a))
-    x2 = s(2, cf_x*x0 + cf_y*x1)
-    x3 = s(3, cf_x*x1 - cf_y*x0)
-    x4 = s(4, -x3)
-    x5 = s(5, -ankle_x*x0 + ankle_y*x1)
-    x6 = s(6, -ankle_x*x1 - ankle_y*x0)
-    x7 = s(7, cf_x**2 + cf_y**2)
-    x8 = s(8, -cf_x*x6 + cf_y*x5 + x7)
-    x9 = s(9, -x2)
-    x10 = s(10, If_z*alpha3)
-    x11 = s(11, sin(q_k))
-    x12 = s(12, cos(q_k))
-    x13 = s(13, g1*m_f)
-    x14 = s(14, g2*m_f)
-    x15 = s(15, g1*m_s)
-    x16 = s(16, g2*m_s)
-    x17 = s(17, w1*x11)
-    x18 = s(18, w2*x12)
-    x19 = s(19, x17 + x18)
-    x20 = s(20, w1*x12)
-    x21 = s(21, w2*x11)
-    x22 = s(22, x20 - x21)
-    x23 = s(23, b1 - v2*w3 + v3*w2)
-    x24 = s(24, m_f*x23)
-    x25 = s(25, b2 + v1*w3 - v3*w1)
-    x26 = s(26, m_f*x25)
-    x27 = s(27, x0*x11)
-    x28 = s(28, x1*x12)
-    x29 = s(29, x27 + x28)
-    x30 = s(30, x0*x12)
-    x31 = s(31, x1*x11)
-    x32 = s(32, x30 - x31)
-    x33 = s(33, -x32)
-    x34 = s(34, spindle_x*(F1*x33 + F2*x29))
-    x35 = s(35, spindle_y*(F1*x29 + F2*x32))
-    x36 = s(36, cf_x*(x13*x33 + x14*x29))
-    x37 = s(37, cf_y*(x13*x29 + x14*x32))
-    x38 = s(38, cf_x*x29 - cf_y*x32)
-    x39 = s(39, cf_x*x33 - cf_y*x29)
-    x40 = s(40, w1*x33 + w2*x29)
-    x41 = s(41, w1*x29 + w2*x32)
-    x42 = s(42, x40*x41)
-    x43 = s(43, If_x*x42)
-    x44 = s(44, If_y*x42)
-    x45 = s(45, alpha1*x11 + alpha2*x12 + u_k*x20 - u_k*x21)
-    x46 = s(46, -u_k + w3)
-    x47 = s(47, -ankle_x*x19 + ankle_y*x22)
-    x48 = s(48, m_f*(-alpha3*ankle_y + ankle_z*x45 + x19*x47 - x46*(ankle_x*x46 - ankle_z*x22)))
-    x49 = s(49, -cs_x*x19 + cs_y*x22)
-    x50 = s(50, alpha1*x12 - alpha2*x11 - u_k*x17 - u_k*x18)
-    x51 = s(51, alpha3*ankle_x - ankle_z*x50 - x22*x47 + x46*(-ankle_y*x46 + ankle_z*x19))
-    x52 = s(52, m_f*x51)
-    x53 = s(53, u_a - u_k + w3)
-    x54 = s(54, u_a*x27 + u_a*x28 - u_k*x27 - u_k*x28)
-    x55 = s(55, u_a*x1*x11 - u_a*x30 + u_k*x0*x12 - u_k*x31)
-    x56 = s(56, -cf_x*x40 + cf_y*x41)
-    x57 = s(57, m_f*(-alpha3*cf_y + cf_z*(alpha1*x33 + alpha2*x29 - w1*x54 + w2*x55) + x40*x56 - x53*(cf_x*x53 - cf_z*x41)))
-    x58 = s(58, cf_y*x57)
-    x59 = s(59, m_f*(alpha3*cf_x - cf_z*(alpha1*x29 + alpha2*x32 + w1*x55 + w2*x54) - x41*x56 + x53*(-cf_y*x53 + cf_z*x40)))
-    x60 = s(60, cf_x*x59)
-    M = [If_z + Is_z + m_f*(ankle_x**2 - ankle_x*x4 + ankle_y**2 + ankle_y*x2 + x8) + m_s*(cs_x**2 + cs_y**2), -If_z + m_f*(-ankle_x*x3 + ankle_y*x9 - x7), -If_z - m_f*x8, If_z + m_f*x7]
-    f = [-Is_x*x19*x22 + Is_y*x19*x22 + Is_z*alpha3 + ankle_x*m_f*x51 - ankle_x*(F1*x11 + F2*x12) - ankle_x*(x11*x13 + x12*x14) - ankle_y*x48 + ankle_y*(F1*x12 - F2*x11) + ankle_y*(-x11*x14 + x12*x13) + cs_x*m_s*(alpha3*cs_x - cs_z*x50 - x22*x49 + x46*(-cs_y*x46 + cs_z*x19)) - cs_x*(x11*x15 + x12*x16) - cs_y*m_s*(-alpha3*cs_y + cs_z*x45 + x19*x49 - x46*(cs_x*x46 - cs_z*x22)) + cs_y*(-x11*x16 + x12*x15) - m_s*x23*(-cs_x*x11 + cs_y*x12) - m_s*x25*(-cs_x*x12 - cs_y*x11) + tau_k + x10 - x2*x48 + x24*x39 - x24*(-ankle_x*x11 + ankle_y*x12) + x26*x38 - x26*(-ankle_x*x12 - ankle_y*x11) - x34 + x35 - x36 + x37 - x4*x52 - x43 + x44 - x5*x57 - x58 - x59*x6 + x60, tau_a - x10 - x24*x39 - x26*x38 - x3*x52 + x34 - x35 + x36 - x37 + x43 - x44 - x48*x9 + x58 - x60]
-    return M, f
+#: the common subexpressions x0, x1, ... in order
+SUBEXPRESSIONS = (
+    lambda q_a: sin(q_a),
+    lambda q_a: cos(q_a),
+    lambda cf_x, cf_y, x0, x1: cf_x*x0 + cf_y*x1,
+    lambda cf_x, cf_y, x0, x1: cf_x*x1 - cf_y*x0,
+    lambda x3: -x3,
+    lambda ankle_x, ankle_y, x0, x1: -ankle_x*x0 + ankle_y*x1,
+    lambda ankle_x, ankle_y, x0, x1: -ankle_x*x1 - ankle_y*x0,
+    lambda cf_x, cf_y: cf_x**2 + cf_y**2,
+    lambda cf_x, cf_y, x5, x6, x7: -cf_x*x6 + cf_y*x5 + x7,
+    lambda x2: -x2,
+    lambda alpha3, If_z: If_z*alpha3,
+    lambda q_k: sin(q_k),
+    lambda q_k: cos(q_k),
+    lambda g1, m_f: g1*m_f,
+    lambda g2, m_f: g2*m_f,
+    lambda g1, m_s: g1*m_s,
+    lambda g2, m_s: g2*m_s,
+    lambda w1, x11: w1*x11,
+    lambda w2, x12: w2*x12,
+    lambda x17, x18: x17 + x18,
+    lambda w1, x12: w1*x12,
+    lambda w2, x11: w2*x11,
+    lambda x20, x21: x20 - x21,
+    lambda w2, w3, v2, v3, b1: b1 - v2*w3 + v3*w2,
+    lambda m_f, x23: m_f*x23,
+    lambda w1, w3, v1, v3, b2: b2 + v1*w3 - v3*w1,
+    lambda m_f, x25: m_f*x25,
+    lambda x0, x11: x0*x11,
+    lambda x1, x12: x1*x12,
+    lambda x27, x28: x27 + x28,
+    lambda x0, x12: x0*x12,
+    lambda x1, x11: x1*x11,
+    lambda x30, x31: x30 - x31,
+    lambda x32: -x32,
+    lambda F1, F2, spindle_x, x29, x33: spindle_x*(F1*x33 + F2*x29),
+    lambda F1, F2, spindle_y, x29, x32: spindle_y*(F1*x29 + F2*x32),
+    lambda cf_x, x13, x14, x29, x33: cf_x*(x13*x33 + x14*x29),
+    lambda cf_y, x13, x14, x29, x32: cf_y*(x13*x29 + x14*x32),
+    lambda cf_x, cf_y, x29, x32: cf_x*x29 - cf_y*x32,
+    lambda cf_x, cf_y, x29, x33: cf_x*x33 - cf_y*x29,
+    lambda w1, w2, x29, x33: w1*x33 + w2*x29,
+    lambda w1, w2, x29, x32: w1*x29 + w2*x32,
+    lambda x40, x41: x40*x41,
+    lambda If_x, x42: If_x*x42,
+    lambda If_y, x42: If_y*x42,
+    lambda u_k, alpha1, alpha2, x11, x12, x20, x21: alpha1*x11 + alpha2*x12 + u_k*x20 - u_k*x21,
+    lambda u_k, w3: -u_k + w3,
+    lambda ankle_x, ankle_y, x19, x22: -ankle_x*x19 + ankle_y*x22,
+    lambda alpha3, ankle_x, ankle_y, ankle_z, m_f, x19, x22, x45, x46, x47: m_f*(-alpha3*ankle_y + ankle_z*x45 + x19*x47 - x46*(ankle_x*x46 - ankle_z*x22)),
+    lambda cs_x, cs_y, x19, x22: -cs_x*x19 + cs_y*x22,
+    lambda u_k, alpha1, alpha2, x11, x12, x17, x18: alpha1*x12 - alpha2*x11 - u_k*x17 - u_k*x18,
+    lambda alpha3, ankle_x, ankle_y, ankle_z, x19, x22, x46, x47, x50: alpha3*ankle_x - ankle_z*x50 - x22*x47 + x46*(-ankle_y*x46 + ankle_z*x19),
+    lambda m_f, x51: m_f*x51,
+    lambda u_k, u_a, w3: u_a - u_k + w3,
+    lambda u_k, u_a, x27, x28: u_a*x27 + u_a*x28 - u_k*x27 - u_k*x28,
+    lambda u_k, u_a, x0, x1, x11, x12, x30, x31: u_a*x1*x11 - u_a*x30 + u_k*x0*x12 - u_k*x31,
+    lambda cf_x, cf_y, x40, x41: -cf_x*x40 + cf_y*x41,
+    lambda w1, w2, alpha1, alpha2, alpha3, cf_x, cf_y, cf_z, m_f, x29, x33, x40, x41, x53, x54, x55, x56: m_f*(-alpha3*cf_y + cf_z*(alpha1*x33 + alpha2*x29 - w1*x54 + w2*x55) + x40*x56 - x53*(cf_x*x53 - cf_z*x41)),
+    lambda cf_y, x57: cf_y*x57,
+    lambda w1, w2, alpha1, alpha2, alpha3, cf_x, cf_y, cf_z, m_f, x29, x32, x40, x41, x53, x54, x55, x56: m_f*(alpha3*cf_x - cf_z*(alpha1*x29 + alpha2*x32 + w1*x55 + w2*x54) - x41*x56 + x53*(-cf_y*x53 + cf_z*x40)),
+    lambda cf_x, x59: cf_x*x59,
+)
+#: M, row-major
+MASS_MATRIX = (
+    lambda ankle_x, ankle_y, cs_x, cs_y, m_s, m_f, Is_z, If_z, x2, x4, x8: If_z + Is_z + m_f*(ankle_x**2 - ankle_x*x4 + ankle_y**2 + ankle_y*x2 + x8) + m_s*(cs_x**2 + cs_y**2),
+    lambda ankle_x, ankle_y, m_f, If_z, x3, x7, x9: -If_z + m_f*(-ankle_x*x3 + ankle_y*x9 - x7),
+    lambda m_f, If_z, x8: -If_z - m_f*x8,
+    lambda m_f, If_z, x7: If_z + m_f*x7,
+)
+FORCING = (
+    lambda tau_k, alpha3, F1, F2, ankle_x, ankle_y, cs_x, cs_y, cs_z, m_s, m_f, Is_x, Is_y, Is_z, x2, x4, x5, x6, x10, x11, x12, x13, x14, x15, x16, x19, x22, x23, x24, x25, x26, x34, x35, x36, x37, x38, x39, x43, x44, x45, x46, x48, x49, x50, x51, x52, x57, x58, x59, x60: -Is_x*x19*x22 + Is_y*x19*x22 + Is_z*alpha3 + ankle_x*m_f*x51 - ankle_x*(F1*x11 + F2*x12) - ankle_x*(x11*x13 + x12*x14) - ankle_y*x48 + ankle_y*(F1*x12 - F2*x11) + ankle_y*(-x11*x14 + x12*x13) + cs_x*m_s*(alpha3*cs_x - cs_z*x50 - x22*x49 + x46*(-cs_y*x46 + cs_z*x19)) - cs_x*(x11*x15 + x12*x16) - cs_y*m_s*(-alpha3*cs_y + cs_z*x45 + x19*x49 - x46*(cs_x*x46 - cs_z*x22)) + cs_y*(-x11*x16 + x12*x15) - m_s*x23*(-cs_x*x11 + cs_y*x12) - m_s*x25*(-cs_x*x12 - cs_y*x11) + tau_k + x10 - x2*x48 + x24*x39 - x24*(-ankle_x*x11 + ankle_y*x12) + x26*x38 - x26*(-ankle_x*x12 - ankle_y*x11) - x34 + x35 - x36 + x37 - x4*x52 - x43 + x44 - x5*x57 - x58 - x59*x6 + x60,
+    lambda tau_a, x3, x9, x10, x24, x26, x34, x35, x36, x37, x38, x39, x43, x44, x48, x52, x58, x60: tau_a - x10 - x24*x39 - x26*x38 - x3*x52 + x34 - x35 + x36 - x37 + x43 - x44 - x48*x9 + x58 - x60,
+)
