@@ -2,10 +2,15 @@
 CasADi's `nlpsol("ipopt")`, built once per model structure and solved per trial by new
 parameter values.
 
-The Pyomo model stays the only declaration of the problem: `compile_model(m)` walks its active
-constraints, objective and variable bounds (every Pyomo expression node has a CasADi
-counterpart; named Expressions are converted once and shared), with each unfixed variable an
-entry of x and each mutable Param an entry of p. Solving a trial then only reads the Params'
+The Pyomo model stays the only declaration of the problem: `compile_model(m)` converts its
+active constraints, objective and variable bounds (every Pyomo expression node has a CasADi
+counterpart; named Expressions are converted once and shared), with each variable an entry of x
+and each mutable Param an entry of p. An indexed constraint or Expression whose rule stands for
+its datas is converted once, from its rule called with a placeholder for the node, and mapped over
+the nodes (solving.templates); the rest (the objective's sums, scalar Expressions, and any
+component edited after building or whose rule reads the node's value) is converted node by node.
+So the conversion costs about as much at 200 nodes as at 50, and gives the node-by-node
+conversion's values to the bit. Solving a trial then only reads the Params'
 and variables' current values (`set_trial` wrote them), so a parameter update really changes
 the problem without rebuilding it (tests/test_compiled_route.py checks both).
 
@@ -14,7 +19,8 @@ reports (model.reporting: the series declared with `report` and every scalar nam
 so a Result is read from the model's own expressions at the solution in microseconds.
 
 CasADi builds the Lagrangian's Hessian by algorithmic differentiation when the solver is
-created, which costs about a second, and the conversion about half a second more. The converted
+created (of the mapped graph written out: `ipopt_options`), which costs about half a second at 50
+nodes, and the conversion about a tenth of that. The converted
 problem (a Function of x and p giving f and g) and its report Function are saved to
 `COMPILED_DIR` under a key, so another process loads them in milliseconds and only creates its
 solver: a saved solver, its derivatives included, is eight to ten times the size and takes as long
@@ -128,9 +134,14 @@ class _Converter:
     """Pyomo expression -> CasADi SX, memoised on node identity (shared subtrees stay shared).
     A variable becomes a symbol when first met, so `used` lists the variables that appear."""
 
-    def __init__(self, position: dict[int, int], p_index: dict[int, int], p: ca.SX):
+    def __init__(self, position: dict[int, int], p_index: dict[int, int], p: ca.SX,
+                 outside: dict[int, tuple] | None = None):
         self.position, self.p_index, self.p = position, p_index, p
         self.symbols: dict[int, ca.SX] = {}  # position among all variables -> symbol
+        # named Expressions converted elsewhere (solving.templates): id -> their source, and the
+        # symbols that stand for them here, with those sources
+        self.outside = outside or {}
+        self.inputs: list[tuple[ca.SX, tuple]] = []
         self.memo: dict[int, Any] = {}
         self.converters: dict[type, Any] = {}
         self.keep: list = []  # keeps converted nodes alive so their ids stay unique
@@ -156,7 +167,7 @@ class _Converter:
         operation depends on the node's own flags or function (_PER_NODE)."""
         if node.is_expression_type():
             if node.is_named_expression_type():
-                return lambda n: self(n.expr)
+                return self._named
             if type(node) in _PER_NODE:
                 return lambda n: _operation(n)([self(arg) for arg in n.args])
             op = _operation(node)
@@ -166,6 +177,14 @@ class _Converter:
         if node.is_parameter_type():
             return self._parameter
         return self._constant
+
+    def _named(self, node):
+        source = self.outside.get(id(node))
+        if source is None:
+            return self(node.expr)
+        sym = ca.SX.sym(f"o{len(self.inputs)}")
+        self.inputs.append((sym, source))
+        return sym
 
     def _variable(self, node):
         k = self.position[id(node)]
@@ -239,8 +258,12 @@ def ipopt_options(options: dict | None = None) -> dict:
     ipopt = {k: v for k, v in {**DEFAULT_IPOPT_OPTIONS, **(options or {})}.items() if k != "sb"}
     # no NLP gradient function: only CasADi's post-processing of the Params' multipliers uses
     # it, and every process would spend time deriving it
+    # expanded: the converted graph maps each templated component's Function over its nodes, and
+    # Ipopt's derivatives of it, left mapped, cost six times as much per iteration as the same
+    # expressions written out (solving.templates); written out they cost what CasADi's algorithmic
+    # differentiation of the node-by-node conversion cost, to the same bits
     return {"ipopt": {**ipopt, "sb": "yes"}, "print_time": False, "error_on_fail": False,
-            "calc_lam_p": False, "no_nlp_grad": True}
+            "calc_lam_p": False, "no_nlp_grad": True, "expand": True}
 
 
 def _pieces(m: pyo.ConcreteModel):
@@ -251,7 +274,7 @@ def _pieces(m: pyo.ConcreteModel):
         raise ValueError(f"{m.name}: the compiled route needs exactly one active objective, found {len(objectives)}")
     variables = list(m.component_data_objects(pyo.Var, descend_into=True, sort=True))
     params = [p for p in m.component_data_objects(pyo.Param, descend_into=True, sort=True)
-              if p.parent_component().mutable]
+              if type(p) not in native_numeric_types and p.parent_component().mutable]
     return variables, params, constraints, objectives[0]
 
 
@@ -288,10 +311,9 @@ def structure_key(m: pyo.ConcreteModel, opts: dict) -> str | None:
     return "s" + hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
-def problem_key(nlp: dict, report: Any, opts: dict) -> str:
+def problem_key(f, report: Any, opts: dict) -> str:
     """SHA-256 of the converted problem itself (objective, constraints and the reported
     quantities as serialised CasADi graphs), the Ipopt options and CasADi's version."""
-    f = ca.Function("problem", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
     h = hashlib.sha256()
     for part in (f.serialize(), report.serialize(), repr(sorted(_flat(opts).items())), ca.__version__):
         h.update(part.encode())
@@ -317,7 +339,7 @@ def compile_model(m: pyo.ConcreteModel, options: dict | None = None,
 
     def convert():
         t = time.perf_counter()
-        converted = _convert(all_vars, params, constraints, objective, reported)
+        converted = _convert(all_vars, params, constraints, objective, reported, m)
         seconds["convert_s"] = time.perf_counter() - t
         return converted
 
@@ -384,12 +406,17 @@ def _report_path(path: Path) -> Path:
     return path.with_name(path.stem + ".report.casadi")
 
 
-def _convert(all_vars, params, constraints, objective, reported):
-    """The problem and the reported quantities converted to CasADi: (nlp dict, report Function,
-    positions of the NLP's variables, positions of the report's)."""
+def _convert(all_vars, params, constraints, objective, reported, m=None):
+    """The problem and the reported quantities converted to CasADi: (problem Function (x, p) ->
+    (f, g), report Function, positions of the problem's variables, of the report's). The
+    components solving.templates can template are converted once each and mapped over their
+    nodes; the rest (the objective's sums, scalar Expressions, whatever cannot be templated)
+    node by node here."""
+    position = {id(v): k for k, v in enumerate(all_vars)}
+    p_index = {id(q): k for k, q in enumerate(params)}
+    layers, source_of = _templated(m, position, p_index)
     p = ca.SX.sym("p", len(params))
-    conv = _Converter({id(v): k for k, v in enumerate(all_vars)},
-                      {id(q): k for k, q in enumerate(params)}, p)
+    conv = _Converter(position, p_index, p, {k: v for k, v in source_of.items()})
     limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(limit, 20000))
     try:
@@ -397,26 +424,133 @@ def _convert(all_vars, params, constraints, objective, reported):
         f = f if objective.sense == pyo.minimize else -f
         # an equality's side moves into g so that its value (possibly a Param) is read
         # at each solve, with bounds 0 = 0
-        g = [conv(c.body) - conv(c.lower) if c.equality else conv(c.body) for c in constraints]
-        # a variable used nowhere (e.g. a derivative at the last node) is left out, as the
-        # reference route leaves it out: it would only make the Hessian singular. Fixed
-        # variables stay, with equal bounds, so a new fixed value is read at each solve.
-        used = conv.used()
-        r = [conv(e) for e in reported]
+        walked, g_sources = [], []
+        for c in constraints:
+            src = source_of.get(id(c))
+            if src is None:
+                src = ("w", len(walked))
+                walked.append(conv(c.body) - conv(c.lower) if c.equality else conv(c.body))
+            g_sources.append(src)
+        r_sources = []
+        for e in reported:
+            src = source_of.get(id(e))
+            if src is None:
+                src = ("w", len(walked))
+                walked.append(conv(e))
+            r_sources.append(src)
     finally:
         sys.setrecursionlimit(limit)
-    g = ca.vertcat(*g) if g else ca.SX(0, 1)
-    x = ca.vertcat(*(conv.symbols[k] for k in used))
-    report_used = conv.used()  # the reported quantities may read a variable the NLP does not
-    x_report = ca.vertcat(*(conv.symbols[k] for k in report_used))
-    report = ca.Function("report", [x_report, p], [ca.vertcat(*r) if r else ca.SX(0, 1)])
-    return {"x": x, "p": p, "f": f, "g": g}, report, used, report_used
+    # one graph of every variable met; then the problem's and the report's own variables: a
+    # variable used nowhere (e.g. a derivative at the last node) is left out, as the reference
+    # route leaves it out (it would only make the Hessian singular); fixed variables stay, with
+    # equal bounds, so a new fixed value is read at each solve
+    rest = ca.Function("rest", [ca.vertcat(*conv.symbols.values()), p, ca.vertcat(*(s for s, _ in conv.inputs))],
+                       [f, ca.vertcat(*walked) if walked else ca.SX(0, 1)])
+    met = sorted(set(conv.symbols) | {src[1] for layer in layers for slot in layer.slots
+                                      for src in slot if src[0] == "x"})
+    x_all, p_mx = ca.MX.sym("x", len(met)), ca.MX.sym("p", len(params))
+    f_mx, pick = _assemble(layers, rest, list(conv.symbols), conv.inputs, met, x_all, p_mx)
+    full = ca.Function("full", [x_all, p_mx], [f_mx, pick(g_sources), pick(r_sources)])
+    used = [k for k, d in zip(met, full.which_depends("i0", ["o0", "o1"], 1, False)) if d]
+    report_used = [k for k, d in zip(met, full.which_depends("i0", ["o2"], 1, False)) if d]
+    problem = _restricted(full, "nlp", met, used, p_mx, (0, 1), ["x", "p"], ["f", "g"])
+    report = _restricted(full, "report", met, report_used, p_mx, (2,))
+    return problem, report, used, report_used
 
 
-def _keep(path: Path | None, nlp: dict, report, used: list[int], report_used: list[int]):
-    """The converted problem as the Function nlpsol takes, saved to `path` with the report
+def _templated(m, position: dict[int, int], p_index: dict[int, int]):
+    """(layers, id(data) -> source) of the components solving.templates converts once each."""
+    from solving import templates
+    if m is None:
+        return [], {}
+    groups = templates.select(templates.find_groups(m))
+    while True:
+        try:
+            layers = templates.build_layers(groups, position, p_index, _operation)
+            break
+        except templates.Dropped as dropped:  # not templated after all, with what reads it
+            groups = templates.without(groups, dropped.gid)
+    source_of = {}
+    for layer in layers:
+        for g in layer.groups:
+            for col, d in enumerate(g.datas):
+                source_of[id(d)] = ("o", layer.number, g.row, layer.column[g.nodes[col]])
+    return layers, source_of
+
+
+def _assemble(layers, rest, rest_vars: list[int], rest_inputs, met: list[int], x, p):
+    """The MX graph: each layer's Function mapped over its nodes, on inputs gathered from x, p,
+    constants and earlier layers' outputs, then the node-by-node rest. Returns (f, pick) where
+    pick(sources) gathers any list of sources into one vector."""
+    at = {k: i for i, k in enumerate(met)}
+    consts: dict[float, int] = {}
+    pieces = [x, p]
+    offset = {"x": 0, "p": x.numel(), "o": []}
+
+    def index(src) -> int:
+        kind = src[0]
+        if kind == "x":
+            return at[src[1]]
+        if kind == "p":
+            return offset["p"] + src[1]
+        if kind == "c":
+            return -1 - consts.setdefault(src[1], len(consts))  # placed once constants are known
+        if kind == "o":
+            base, rows = offset["o"][src[1]]
+            return base + src[3] * rows + src[2]
+        return offset["w"] + src[1]
+
+    # constants first: every slot's constants are known before any layer is called
+    for layer in layers:
+        for slot in layer.slots:
+            for src in slot:
+                if src[0] == "c":
+                    consts.setdefault(src[1], len(consts))
+    pieces.append(ca.MX(ca.DM(list(consts))) if consts else ca.MX(0, 1))
+    c_base = x.numel() + p.numel()
+    size = c_base + len(consts)
+
+    def resolve(idx):
+        return [c_base + (-1 - i) if i < 0 else i for i in idx]
+
+    for layer in layers:
+        pool = ca.vertcat(*pieces)
+        idx = resolve([index(src) for slot in zip(*layer.slots) for src in slot]) if layer.slots else []
+        n = len(layer.nodes)
+        inputs = ca.reshape(pool[idx], len(layer.slots), n) if layer.slots else ca.MX(0, n)
+        out = layer.function.map(n, "serial")(inputs)
+        offset["o"].append((size, len(layer.groups)))
+        pieces.append(ca.vec(out))
+        size += out.numel()
+    pool = ca.vertcat(*pieces)
+    xr = pool[[at[k] for k in rest_vars]] if rest_vars else ca.MX(0, 1)
+    o = pool[resolve([index(src) for _, src in rest_inputs])] if rest_inputs else ca.MX(0, 1)
+    f, walked = rest(xr, p, o)
+    offset["w"] = size
+    pool = ca.vertcat(pool, walked)
+
+    def pick(sources):
+        return pool[resolve([index(s) for s in sources])] if sources else ca.MX(0, 1)
+
+    return f, pick
+
+
+def _restricted(full, name: str, met: list[int], used: list[int], p, outputs: tuple,
+                names_in=None, names_out=None):
+    """`full`'s outputs as a Function of the variables in `used` only (the others are zero)."""
+    x = ca.MX.sym("x", len(used))
+    x_all = ca.MX.zeros(len(met), 1)
+    at = {k: i for i, k in enumerate(met)}
+    if used:
+        x_all[[at[k] for k in used]] = x
+    out = full(x_all, p)
+    args = ([x, p], [out[k] for k in outputs])
+    return ca.Function(name, *args, names_in, names_out) if names_in else ca.Function(name, *args)
+
+
+def _keep(path: Path | None, problem, report, used: list[int], report_used: list[int]):
+    """The converted problem (the Function nlpsol takes), saved to `path` with the report
     Function: (problem, report, positions, report positions, False)."""
-    problem = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
     if path is not None:
         _save_atomic(problem, report, path, used, report_used)
     return problem, report, used, report_used, False

@@ -360,3 +360,50 @@ def test_every_operation_converts_to_the_value_pyomo_gives():
     symbols = ca.vertcat(*(conv.symbols[k] for k in conv.used()))
     values = ca.Function("f", [symbols, p_sym], [ca.vertcat(*converted)])([x.value, y.value], [p.value])
     np.testing.assert_allclose(np.asarray(values).ravel(), [pyo.value(e) for e in cases], rtol=1e-14)
+
+
+def _both_conversions(m):
+    """The model converted with its components templated (solving.templates) and node by node."""
+    from model.reporting import reported_expressions
+    from solving.compiled_route import _convert, _pieces
+    all_vars, params, constraints, objective = _pieces(m)
+    reported = reported_expressions(m)[2]
+    return (_convert(all_vars, params, constraints, objective, reported, m),
+            _convert(all_vars, params, constraints, objective, reported, None), params)
+
+
+@pytest.mark.parametrize("muscles, tendon, edited", [("study", "rigid", False), ("study", "compliant", False),
+                                                     ("leg", "rigid", False), ("study", "rigid", True)])
+def test_the_templated_conversion_is_the_node_by_node_one(muscles, tendon, edited):
+    """Each indexed component converted once from its rule and mapped over the nodes gives the
+    node-by-node conversion's objective, constraints and reported quantities to rounding (a
+    template's Pyomo nodes may be of another class than a data's, e.g. a product for a monomial),
+    at a random point; an edited Expression (and what reads it) is converted as edited."""
+    from dataclasses import replace
+
+    from model.defaults import COMPLIANT_TENDON, DEFAULT_SETTINGS, MUSCLE_SETS, RIGID_TENDON
+    from model.muscle_sets import drives_the_knee
+    from solving.compiled_route import _pieces, _templated
+    settings = replace(DEFAULT_SETTINGS, muscles=MUSCLE_SETS[muscles],
+                       tendon=COMPLIANT_TENDON if tendon == "compliant" else RIGID_TENDON,
+                       knee="muscles" if drives_the_knee(MUSCLE_SETS[muscles]) else "actuator")
+    m = build_model("slow-fast", "meta", nodes=12, settings=settings)
+    if edited:
+        _edit_declaration(m)
+    (problem, report, used, report_used), (problem1, report1, used1, report_used1), params = _both_conversions(m)
+    assert (used, report_used) == (used1, report_used1)
+    all_vars = _pieces(m)[0]
+    layers, source_of = _templated(m, {id(v): k for k, v in enumerate(all_vars)}, {id(q): k for k, q in enumerate(params)})
+    templated = {g.component.name for layer in layers for g in layer.groups}
+    assert {"skeleton_cse", "activation_dynamics", "path_length", "dq_disc_eq"} <= templated
+    # the edit: the metabolic rates and the ankle's torque, and the skeleton that reads that torque
+    assert all((name in templated) is not edited for name in ("E_dot", "tau_mus", "skeleton"))
+    rng = np.random.default_rng(0)
+    x, xr = rng.uniform(0.1, 0.9, len(used)), rng.uniform(0.1, 0.9, len(report_used))
+    p = rng.uniform(0.5, 1.5, len(params))
+    f, g = (np.asarray(v, dtype=float) for v in problem(x, p))
+    f1, g1 = (np.asarray(v, dtype=float) for v in problem1(x, p))
+    np.testing.assert_allclose(f, f1, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(g, g1, rtol=1e-14, atol=1e-14 * np.max(np.abs(g1)))
+    np.testing.assert_allclose(np.asarray(report(xr, p), dtype=float), np.asarray(report1(xr, p), dtype=float),
+                               rtol=1e-13, atol=0)
