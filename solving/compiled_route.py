@@ -40,6 +40,7 @@ CasADi's own defaults that differ from plain Ipopt are not used.
 from __future__ import annotations
 
 import contextlib
+import gc
 import hashlib
 import json
 import math
@@ -412,6 +413,16 @@ def _convert(all_vars, params, constraints, objective, reported, m=None):
     components solving.templates can template are converted once each and mapped over their
     nodes; the rest (the objective's sums, scalar Expressions, whatever cannot be templated)
     node by node here."""
+    gc_was_on = gc.isenabled()
+    gc.disable()  # the graphs are made of many small objects, none of them garbage yet
+    try:
+        return _convert_all(all_vars, params, constraints, objective, reported, m)
+    finally:
+        if gc_was_on:
+            gc.enable()
+
+
+def _convert_all(all_vars, params, constraints, objective, reported, m):
     position = {id(v): k for k, v in enumerate(all_vars)}
     p_index = {id(q): k for k, q in enumerate(params)}
     layers, source_of = _templated(m, position, p_index)
@@ -434,6 +445,9 @@ def _convert(all_vars, params, constraints, objective, reported, m=None):
         r_sources = []
         for e in reported:
             src = source_of.get(id(e))
+            if src is None and type(e) not in native_numeric_types:  # a state, a control, a Param: read
+                src = (("x", position[id(e)]) if e.is_variable_type() else
+                       ("p", p_index[id(e)]) if id(e) in p_index else None)
             if src is None:
                 src = ("w", len(walked))
                 walked.append(conv(e))
@@ -447,7 +461,8 @@ def _convert(all_vars, params, constraints, objective, reported, m=None):
     rest = ca.Function("rest", [ca.vertcat(*conv.symbols.values()), p, ca.vertcat(*(s for s, _ in conv.inputs))],
                        [f, ca.vertcat(*walked) if walked else ca.SX(0, 1)])
     met = sorted(set(conv.symbols) | {src[1] for layer in layers for slot in layer.slots
-                                      for src in slot if src[0] == "x"})
+                                      for src in slot if src[0] == "x"}
+                 | {src[1] for src in r_sources if src[0] == "x"})
     x_all, p_mx = ca.MX.sym("x", len(met)), ca.MX.sym("p", len(params))
     f_mx, pick = _assemble(layers, rest, list(conv.symbols), conv.inputs, met, x_all, p_mx)
     full = ca.Function("full", [x_all, p_mx], [f_mx, pick(g_sources), pick(r_sources)])

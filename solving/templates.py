@@ -89,10 +89,6 @@ def _time_points(m: pyo.ConcreteModel) -> set:
     return {t for s in m.component_objects(ContinuousSet, descend_into=True) for t in s}
 
 
-def _as_tuple(index) -> tuple:
-    return index if isinstance(index, tuple) else (index,)
-
-
 def _time_position(keys: list[tuple], times: set) -> int | None:
     """The index position that runs over the nodes: of the positions whose values are all time
     points, the one with the most distinct values (another small index, 0 or 1, may be a node too)."""
@@ -114,27 +110,34 @@ def find_groups(m: pyo.ConcreteModel) -> dict[tuple, Group]:
     groups: dict[tuple, Group] = {}
     if not record or not times:
         return groups
+    get = record.get
     for ctype in (pyo.Constraint, pyo.Expression):
         for comp in m.component_objects(ctype, active=True, descend_into=True):
             rule = getattr(comp, "_rule", None)
             if not comp.is_indexed() or rule is None or rule.constant():
                 continue
-            items = [(_as_tuple(k), d) for k, d in comp._data.items()
-                     if ctype is pyo.Expression or d.active]
-            pos = _time_position([k for k, _ in items], times)
+            items = comp._data.items()
+            if ctype is pyo.Constraint:
+                items = [(k, d) for k, d in items if d.active]
+            keys = [k for k, _ in items] if comp.dim() > 1 else [(k,) for k, _ in items]
+            pos = _time_position(keys, times)
             if pos is None:
                 continue
-            get = record.get
-            if not all((r := get(id(d))) is not None and r[0] is d and r[1] is d.expr for _, d in items):
+            # the record holds each data, so an id found there is that data's
+            if not all((r := get(id(d))) is not None and r[1] is d.expr for _, d in items):
                 continue  # edited after its rule made it
             by_key: dict[tuple, list] = {}
-            for k, d in items:
+            for k, (_, d) in zip(keys, items):
                 by_key.setdefault(k[:pos] + (None,) + k[pos + 1:], []).append((k[pos], d))
             for key, pairs in by_key.items():
-                pairs.sort(key=lambda p: p[0])
+                pairs.sort(key=_first)
                 g = Group(comp, key, pos, [d for _, d in pairs], tuple(t for t, _ in pairs))
                 groups[g.gid] = g
     return groups
+
+
+def _first(pair: tuple):
+    return pair[0]
 
 
 def template(g: Group, groups: dict[tuple, Group]) -> None:
@@ -327,10 +330,15 @@ class LayerConverter:
 
 
 def _index_value(i):
+    """An index of a template at the placeholder's current value."""
     if type(i) in native_types:
         return i
     if isinstance(i, IndexTemplate):
         return i()
+    if isinstance(i, GetItemExpression) and all(isinstance(a, IndexTemplate) or type(a) in native_types
+                                                for a in i.args[1:]):  # a Param read at the node
+        index = tuple(_index_value(a) for a in i.args[1:])
+        return pyo.value(i.args[0][index if len(index) > 1 else index[0]])
     return pyo.value(resolve_template(i))
 
 
