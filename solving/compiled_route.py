@@ -9,8 +9,9 @@ and each mutable Param an entry of p. An indexed constraint or Expression whose 
 its datas is converted once, from its rule called with a placeholder for the node, and mapped over
 the nodes (solving.templates); the rest (the objective's sums, scalar Expressions, and any
 component edited after building or whose rule reads the node's value) is converted node by node.
-So the conversion costs about as much at 200 nodes as at 50, and gives the node-by-node
-conversion's values to the bit. Solving a trial then only reads the Params'
+So the conversion grows with the nodes only by its lookups of each node's variables and the
+objective's sums (0.05 s at 50 nodes, 0.2 s at 200, against 0.6 s and 3.8 s node by node), and
+gives the node-by-node conversion's values to rounding (the same Ipopt iterations). Solving a trial then only reads the Params'
 and variables' current values (`set_trial` wrote them), so a parameter update really changes
 the problem without rebuilding it (tests/test_compiled_route.py checks both).
 

@@ -2,7 +2,8 @@
 node: each component's rule is called with a placeholder for the node (Pyomo's IndexTemplate) in
 place of the time index, the expression it returns is converted to CasADi as a function of the
 leaves it reads at that node, and that function is mapped over the nodes (Function.map). Only the
-leaves are looked up node by node, so a conversion costs about as much at 200 nodes as at 50.
+leaves are looked up node by node, so a component costs about as much to convert at 200 nodes as
+at 50.
 
 The rule is taken for a component's datas only where that is exact:
 - the component has a rule (not a constant) and its time index is one position of its index,
