@@ -128,6 +128,8 @@ def add_time_and_states(m: pyo.ConcreteModel, duration: float, nodes: int) -> No
     m.nodes = list(m.t)
     m.index = {t: k for k, t in enumerate(m.nodes)}
     m.interior = m.nodes[:-1]  # a forward difference has no derivative at the last node
+    m.trapezoid = pyo.Param(m.t, initialize={t: 0.5 if t in (m.nodes[0], m.nodes[-1]) else 1.0 for t in m.nodes},
+                            doc="the trapezoid rule's weight of each node, in steps h")
     _forward_differences_in_real_time(m)
 
 
@@ -311,9 +313,10 @@ def add_knee_reserve(m: pyo.ConcreteModel, reserve: ReserveActuator = KNEE_RESER
     optimal torque, model.defaults.KNEE_RESERVE):
     J_knee_reserve = weight (1/T) int (tau_act / optimal_torque)^2 dt (trapezoid), added to J;
     the study's ideal actuator costs nothing, and its model has no such term (`build_model`)."""
-    w = {t: m.h * (0.5 if t in (m.nodes[0], m.nodes[-1]) else 1.0) for t in m.nodes}
+    m.knee_reserve_integrand = pyo.Expression(m.t, rule=lambda m, t: m.h * m.trapezoid[t] * (
+        m.tau_act[t] / reserve.optimal_torque) ** 2)
     m.J_knee_reserve = pyo.Expression(expr=reserve.weight * sum(
-        w[t] * (m.tau_act[t] / reserve.optimal_torque) ** 2 for t in m.nodes) / m.T)
+        m.knee_reserve_integrand[t] for t in m.nodes) / m.T)
 
 
 def add_activation_dynamics(m: pyo.ConcreteModel, curves: CurveParameters) -> None:
@@ -381,17 +384,17 @@ def add_tracking(m: pyo.ConcreteModel) -> None:
     go there (docs/modelling-choices.md, "The cycle's last node")."""
     m.q_exp = pyo.Param(m.JOINTS, m.t, initialize=0.0, mutable=True, doc="tracked angles, rad")
     m.u_exp = pyo.Param(m.JOINTS, m.t, initialize=0.0, mutable=True, doc="tracked velocities, rad/s")
-    m.J_track = pyo.Expression(expr=sum(
-        (m.q[j, t] - m.q_exp[j, t]) ** 2 + (m.u[j, t] - m.u_exp[j, t]) ** 2
-        for t in m.nodes for j in JOINTS) / len(m.nodes))
+    m.track_error = pyo.Expression(m.JOINTS, m.t, rule=lambda m, j, t: (
+        (m.q[j, t] - m.q_exp[j, t]) ** 2 + (m.u[j, t] - m.u_exp[j, t]) ** 2))
+    m.J_track = pyo.Expression(expr=sum(m.track_error[j, t] for t in m.nodes for j in JOINTS) / len(m.nodes))
     report(m, m.q_exp, "angle_exp_rad")
 
 
-def _integral(m: pyo.ConcreteModel, f) -> pyo.Expression:
-    """Trapezoidal integral over the cycle of f(t), summed over the units; the trapezoid (not
-    left rectangles) so that the activation at the last node is costed too."""
-    w = {t: m.h * (0.5 if t in (m.nodes[0], m.nodes[-1]) else 1.0) for t in m.nodes}
-    return sum(w[t] * f(i, t) for i in m.UNITS for t in m.nodes)
+def _integral(m: pyo.ConcreteModel, integrand: pyo.Expression) -> pyo.Expression:
+    """Trapezoidal integral over the cycle, summed over the units, of an integrand declared per
+    unit and node with its weight h m.trapezoid[t]; the trapezoid (not left rectangles) so that
+    the activation at the last node is costed too."""
+    return sum(integrand[i, t] for i in m.UNITS for t in m.nodes)
 
 
 def add_cost_integrals(m: pyo.ConcreteModel) -> None:
@@ -400,8 +403,10 @@ def add_cost_integrals(m: pyo.ConcreteModel) -> None:
     W/kg for the isometric task, `set_trial`) and act_term = (1/T) int sum a^2 dt
     (dimensionless), unweighted, and scaled by s_meta and s_act (the quantities the scaling
     rule, model/cost_scaling.py, makes equal at its reference simulation)."""
-    m.int_a2 = pyo.Expression(expr=_integral(m, lambda i, t: m.a[i, t] ** 2), doc="s")
-    m.int_E = pyo.Expression(expr=_integral(m, lambda i, t: m.E_dot[i, t]), doc="J")
+    m.a2_integrand = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: m.h * m.trapezoid[t] * m.a[i, t] ** 2)
+    m.E_integrand = pyo.Expression(m.UNITS, m.t, rule=lambda m, i, t: m.h * m.trapezoid[t] * m.E_dot[i, t])
+    m.int_a2 = pyo.Expression(expr=_integral(m, m.a2_integrand), doc="s")
+    m.int_E = pyo.Expression(expr=_integral(m, m.E_integrand), doc="J")
     m.meta_term = pyo.Expression(expr=m.int_E / m.meta_norm / m.T, doc="W/(kg m), or W/kg if dx = 0")
     m.act_term = pyo.Expression(expr=m.int_a2 / m.T, doc="dimensionless")
     m.meta_term_scaled = pyo.Expression(expr=m.s_meta * m.meta_term)
@@ -498,16 +503,19 @@ def add_ankle_reserve(m: pyo.ConcreteModel, reserve: ReserveActuator = DEFAULT_R
     it is fixed at zero (so J_reserve = 0 and the problem is the study's) unless the ankle support
     is "reserve" (`set_ankle_support`), so one model structure serves both."""
     m.tau_res = pyo.Var(m.interior, initialize=0.0)
+    m.held_from = pyo.Param(m.t, initialize={t: min(t, m.interior[-1]) for t in m.nodes},
+                            doc="the interval node whose control holds at each node")
     m.tau_reserve = pyo.Expression(m.t, rule=lambda m, t: reserve_torque(m, t), doc="N m")
-    w = {t: m.h * (0.5 if t in (m.nodes[0], m.nodes[-1]) else 1.0) for t in m.nodes}
+    m.reserve_integrand = pyo.Expression(m.t, rule=lambda m, t: m.h * m.trapezoid[t] * (
+        m.tau_reserve[t] / reserve.optimal_torque) ** 2)
     m.J_reserve = pyo.Expression(expr=reserve.weight * sum(
-        w[t] * (m.tau_reserve[t] / reserve.optimal_torque) ** 2 for t in m.nodes) / m.T)
+        m.reserve_integrand[t] for t in m.nodes) / m.T)
     report(m, m.tau_reserve, "ankle_reserve_torque_nm")
 
 
 def reserve_torque(m: pyo.ConcreteModel, t: float):
-    """tau_res at node t (the last node holds the last interval's)."""
-    return m.tau_res[m.interior[-1]] if t == m.nodes[-1] else m.tau_res[t]
+    """tau_res at node t (the last node holds the last interval's: m.held_from)."""
+    return m.tau_res[m.held_from[t]]
 
 
 def set_ankle_support(m: pyo.ConcreteModel, support: str) -> None:
