@@ -7,11 +7,12 @@ active constraints, objective and variable bounds (every Pyomo expression node h
 counterpart; named Expressions are converted once and shared), with each variable an entry of x
 and each mutable Param an entry of p. An indexed constraint or Expression whose rule stands for
 its datas is converted once, from its rule called with a placeholder for the node, and mapped over
-the nodes (solving.templates); the rest (the objective's sums, scalar Expressions, and any
-component edited after building or whose rule reads the node's value) is converted node by node.
-So the conversion grows with the nodes only by its lookups of each node's variables and the
-objective's sums (0.05 s at 50 nodes, 0.2 s at 200, against 0.6 s and 3.8 s node by node), and
-gives the node-by-node conversion's values to rounding (the same Ipopt iterations). Solving a trial then only reads the Params'
+the nodes (solving.templates); the rest (scalar Expressions, and any component edited after
+building or whose rule reads the node's value) is converted node by node, but for a sum of
+templated Expressions (an integral of the objective: its integrand declared per node), the sum of
+one vector of the mapped outputs. So the conversion grows with the nodes only by its lookups of
+each node's leaves and outputs (0.06 s at 50 nodes, 0.1 s at 200, against 0.6 s and 3.8 s node by
+node), and gives the node-by-node conversion's values to rounding (the same Ipopt iterations). Solving a trial then only reads the Params'
 and variables' current values (`set_trial` wrote them), so a parameter update really changes
 the problem without rebuilding it (tests/test_compiled_route.py checks both).
 
@@ -172,6 +173,8 @@ class _Converter:
                 return self._named
             if type(node) in _PER_NODE:
                 return lambda n: _operation(n)([self(arg) for arg in n.args])
+            if isinstance(node, EXPR.SumExpressionBase):
+                return self._sum
             op = _operation(node)
             return lambda n: op([self(arg) for arg in n.args])
         if node.is_variable_type():
@@ -185,8 +188,19 @@ class _Converter:
         if source is None:
             return self(node.expr)
         sym = ca.SX.sym(f"o{len(self.inputs)}")
-        self.inputs.append((sym, source))
+        self.inputs.append((sym, (source,)))
         return sym
+
+    def _sum(self, node):
+        """A sum; one of named Expressions converted elsewhere only (an integral's terms: a
+        templated integrand at every node) is the sum of one vector input, in the same order."""
+        get = self.outside.get
+        sources = tuple(get(id(arg)) for arg in node.args)
+        if len(sources) < 2 or None in sources:
+            return _sum([self(arg) for arg in node.args])
+        sym = ca.SX.sym(f"o{len(self.inputs)}", len(sources))
+        self.inputs.append((sym, sources))
+        return ca.sum1(sym)
 
     def _variable(self, node):
         k = self.position[id(node)]
@@ -341,7 +355,7 @@ def compile_model(m: pyo.ConcreteModel, options: dict | None = None,
 
     def convert():
         t = time.perf_counter()
-        converted = _convert(all_vars, params, constraints, objective, reported, m)
+        converted = _convert(all_vars, params, constraints, objective, reported, m, snap)
         seconds["convert_s"] = time.perf_counter() - t
         return converted
 
@@ -408,25 +422,25 @@ def _report_path(path: Path) -> Path:
     return path.with_name(path.stem + ".report.casadi")
 
 
-def _convert(all_vars, params, constraints, objective, reported, m=None):
+def _convert(all_vars, params, constraints, objective, reported, m=None, snap=None):
     """The problem and the reported quantities converted to CasADi: (problem Function (x, p) ->
     (f, g), report Function, positions of the problem's variables, of the report's). The
     components solving.templates can template are converted once each and mapped over their
-    nodes; the rest (the objective's sums, scalar Expressions, whatever cannot be templated)
-    node by node here."""
+    nodes; the rest (scalar Expressions, whatever cannot be templated) node by node here, the
+    sums of templated Expressions (the objective's integrals) as sums of their mapped outputs."""
     gc_was_on = gc.isenabled()
     gc.disable()  # the graphs are made of many small objects, none of them garbage yet
     try:
-        return _convert_all(all_vars, params, constraints, objective, reported, m)
+        return _convert_all(all_vars, params, constraints, objective, reported, m, snap)
     finally:
         if gc_was_on:
             gc.enable()
 
 
-def _convert_all(all_vars, params, constraints, objective, reported, m):
+def _convert_all(all_vars, params, constraints, objective, reported, m, snap=None):
     position = {id(v): k for k, v in enumerate(all_vars)}
     p_index = {id(q): k for k, q in enumerate(params)}
-    layers, source_of = _templated(m, position, p_index)
+    layers, source_of = _templated(m, position, p_index, snap)
     p = ca.SX.sym("p", len(params))
     conv = _Converter(position, p_index, p, {k: v for k, v in source_of.items()})
     limit = sys.getrecursionlimit()
@@ -474,12 +488,16 @@ def _convert_all(all_vars, params, constraints, objective, reported, m):
     return problem, report, used, report_used
 
 
-def _templated(m, position: dict[int, int], p_index: dict[int, int]):
-    """(layers, id(data) -> source) of the components solving.templates converts once each."""
+def _templated(m, position: dict[int, int], p_index: dict[int, int], snap=None):
+    """(layers, id(data) -> source) of the components solving.templates converts once each;
+    `snap`, the model's current snapshot, if known."""
+    from model.declaration import same_snapshot
     from solving import templates
     if m is None:
         return [], {}
-    groups = templates.select(templates.find_groups(m))
+    built = getattr(m, "built_snapshot", None)
+    unedited = snap is not None and built is not None and same_snapshot(snap, built)
+    groups = templates.select(templates.find_groups(m, unedited))
     while True:
         try:
             layers = templates.build_layers(groups, position, p_index, _operation)
@@ -540,7 +558,7 @@ def _assemble(layers, rest, rest_vars: list[int], rest_inputs, met: list[int], x
         size += out.numel()
     pool = ca.vertcat(*pieces)
     xr = pool[[at[k] for k in rest_vars]] if rest_vars else ca.MX(0, 1)
-    o = pool[resolve([index(src) for _, src in rest_inputs])] if rest_inputs else ca.MX(0, 1)
+    o = pool[resolve([index(src) for _, srcs in rest_inputs for src in srcs])] if rest_inputs else ca.MX(0, 1)
     f, walked = rest(xr, p, o)
     offset["w"] = size
     pool = ca.vertcat(pool, walked)

@@ -9,8 +9,9 @@ The rule is taken for a component's datas only where that is exact:
 - the component has a rule (not a constant) and its time index is one position of its index,
   whose values are points of the model's ContinuousSet(s);
 - every data still holds the expression its rule made (`model.declaration.declared_expressions`,
-  recorded by `build_model`, compared by identity), so a data edited after building, or a model
-  without that record, is converted by its own expression;
+  recorded by `build_model`, compared by identity; for a model whose snapshot is still the one
+  `build_model` kept, only the component's presence in the record), so a data edited after
+  building, or a model without that record, is converted by its own expression;
 - the rule builds its expression from the placeholder without asking for its value (a Python
   test or dictionary lookup on the node raises, and the component is converted node by node);
 - every named Expression it reads at the same node is templated too (so an edited Expression
@@ -18,8 +19,10 @@ The rule is taken for a component's datas only where that is exact:
 
 The components that are templated are grouped by the nodes they are declared on (each group, a
 `Layer`, is one CasADi Function of one node's leaves, mapped over its nodes); a layer may read
-another's outputs, at any node. Everything else (the objective's sums, scalar Expressions, the
-components that cannot be templated) is converted node by node by the caller (solving.compiled_route).
+another's outputs, at any node. Everything else (scalar Expressions such as the objective's
+integrals, the components that cannot be templated) is converted by the caller
+(solving.compiled_route): node by node, but for a sum of templated Expressions, which is the sum
+of their mapped outputs.
 """
 from __future__ import annotations
 
@@ -103,9 +106,11 @@ def _time_position(keys: list[tuple], times: set) -> int | None:
     return best
 
 
-def find_groups(m: pyo.ConcreteModel) -> dict[tuple, Group]:
+def find_groups(m: pyo.ConcreteModel, unedited: bool = False) -> dict[tuple, Group]:
     """Every group of datas whose component's rule may stand for them (the module's conditions but
-    the last two, which `template` checks), by group id."""
+    the last two, which `template` checks), by group id. `unedited`: the model's snapshot is the
+    one `build_model` kept (model.declaration.same_snapshot), so every recorded data still holds
+    its recorded expression and only a component's presence in the record is checked."""
     record = getattr(m, "declared_expressions", None)
     times = _time_points(m)
     groups: dict[tuple, Group] = {}
@@ -125,7 +130,11 @@ def find_groups(m: pyo.ConcreteModel) -> dict[tuple, Group]:
             if pos is None:
                 continue
             # the record holds each data, so an id found there is that data's
-            if not all((r := get(id(d))) is not None and r[1] is d.expr for _, d in items):
+            if unedited:
+                first = next(iter(items))[1]
+                if (r := get(id(first))) is None or r[0] is not first:
+                    continue  # declared after the record (by a cost)
+            elif not all((r := get(id(d))) is not None and r[1] is d.expr for _, d in items):
                 continue  # edited after its rule made it
             by_key: dict[tuple, list] = {}
             for k, (_, d) in zip(keys, items):
