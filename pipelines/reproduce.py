@@ -540,7 +540,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if log.study is not None:
             from pipelines.report.write import write_report
             try:
-                clock = RunClock(started, dict(timings), log.result_figures_s, setup_check_s)
+                clock = RunClock(started, dict(timings), log.result_figures_s, setup_check_s, args.cache)
                 report = write_report(args.out, log.study, dict(timings), args.processed,
                                       args.out / "results" / "pipeline_validation.csv", log.failed_figures, clock)
                 print(f"\nreport: {report}")

@@ -4,10 +4,10 @@ what it could not avoid, its solves.
 The floor is Ipopt's CPU (each result's `ipopt_cpu_s`: the solve alone, without the making of
 its compiled problem) summed per worker and averaged over the workers that solved; the ratio is
 the run's wall time over it. The overhead is broken into what the run measured of itself: the
-compiled problems' conversion and solver creation (each result's `setup_s`, per worker), the
-workers' start, the stages (virtual lab, processing, figures, the result figures), the report and
-the set-up check; what is left is "other" (model builds, parameter updates, reading solutions,
-scheduling, statistics). A run that solved nothing keeps the accounting of the run that computed
+compiled problems' conversion and solver creation (each result's `setup_s`) and the models'
+builds with their trials' parameters (`build_s`), both per worker, the workers' start, the stages
+(virtual lab, processing, figures, the result figures), the report and the set-up check; what is
+left is "other" (reading solutions, a worker waiting for work, scheduling, statistics). A run that solved nothing keeps the accounting of the run that computed
 its results (`ACCOUNTING_FILE` beside them) and adds only its own wall time.
 """
 from __future__ import annotations
@@ -31,18 +31,20 @@ class RunClock:
     stage_seconds: dict[str, float] = field(default_factory=dict)
     result_figures_s: float = 0.0
     setup_check_s: float = 0.0
+    cache: Path | None = None  # the results' cache: every result the run solved is read there
 
 
 def per_worker(rows: list[dict]) -> dict[str, dict[str, float]]:
-    """Each worker's (the result's `worker`) Ipopt CPU, compiled-problem set-up and count of the
-    results in `rows`, one per cache key."""
+    """Each worker's (the result's `worker`) Ipopt CPU, compiled-problem set-up, model builds and
+    count of the results in `rows`, one per cache key."""
     workers: dict[str, dict[str, float]] = {}
     for r in {r.get("cache_key", id(r)): r for r in rows}.values():
         t = r.get("timings", {})
         w = workers.setdefault(str(r.get("worker", "unknown")),
-                               {"ipopt_cpu_s": 0.0, "setup_s": 0.0, "simulations": 0})
+                               {"ipopt_cpu_s": 0.0, "setup_s": 0.0, "build_s": 0.0, "simulations": 0})
         w["ipopt_cpu_s"] += float(t.get("ipopt_cpu_s", t.get("solve_s", 0.0)) or 0.0)
         w["setup_s"] += float(t.get("setup_s", 0.0) or 0.0)
+        w["build_s"] += float(t.get("build_s", 0.0) or 0.0)
         w["simulations"] += 1
     return workers
 
@@ -55,6 +57,7 @@ def account(clock: RunClock, solved_rows: list[dict], startup_s: float | None, r
     floor = sum(w["ipopt_cpu_s"] for w in workers.values()) / n
     stage = {k.split(" (")[0]: v for k, v in clock.stage_seconds.items()}
     overhead = {"conversion and solver creation": sum(w["setup_s"] for w in workers.values()) / n,
+                "model builds": sum(w["build_s"] for w in workers.values()) / n,
                 "starting the workers": startup_s or 0.0,
                 "the virtual lab": stage.get("virtual lab", 0.0),
                 "processing": stage.get("processing", 0.0),
@@ -99,9 +102,23 @@ def accounting_lines(acc: dict | None, this_run_s: float, solved_now: bool) -> l
     cpu = ", ".join(f"{w['ipopt_cpu_s']:.1f} s ({int(w['simulations'])} solves)" for w in acc["workers"].values())
     parts = ", ".join(f"{k} {v:.1f} s" for k, v in acc["overhead_s"].items())
     L = [f"**The run that computed these results** ({acc['computed_utc']} UTC): {summary(acc)}. "
-         f"Ipopt's CPU per worker: {cpu}. Beyond the floor: {parts} (conversion and solver creation per "
-         f"worker); other (model builds, parameter updates, reading solutions, scheduling, statistics) "
+         f"Ipopt's CPU per worker: {cpu}. Beyond the floor: {parts} (conversion and solver creation and "
+         f"model builds per worker); other (reading solutions, waiting for work, scheduling, statistics) "
          f"{acc['other_s']:.1f} s."]
     if not solved_now:
         L.append(f"This run solved nothing and took {this_run_s:.1f} s.")
     return L
+
+
+def solved_rows(keys: list[str], cache: Path | None, rows: list[dict]) -> list[dict]:
+    """The results of the solves with these cache keys: read from `cache` (every one the run
+    solved, the scaling rule's references of other muscle sets too), else from `rows`."""
+    known = {r.get("cache_key"): r for r in rows}
+    out = []
+    for key in keys:
+        try:
+            out.append(json.loads((cache / f"{key}.json").read_text()) if cache else known[key])
+        except (OSError, ValueError, KeyError):
+            if key in known:
+                out.append(known[key])
+    return out

@@ -13,7 +13,7 @@ import pandas as pd
 from pipelines import REPOSITORY
 from pipelines.runtime.atomic import write_text_atomic
 from pipelines.runtime.machine import machine_description
-from pipelines.report.run_accounting import RunClock, account, accounting_lines, keep_or_load
+from pipelines.report.run_accounting import RunClock, account, accounting_lines, keep_or_load, solved_rows
 from pipelines.report.velocity_section import report_lines
 from pipelines.study.run import StudyResult
 from pipelines.study.statistics import CONDITION_ORDER, markdown_table
@@ -419,6 +419,6 @@ def _accounting(study: StudyResult, out: Path, clock: RunClock, report_s: float)
     wall = time.perf_counter() - clock.started
     acc = None
     if solved:
-        rows = [r for r in study.rows.values() if r.get("cache_key") in solved]
+        rows = solved_rows(sorted(solved), clock.cache, list(study.rows.values()))
         acc = account(clock, rows, study.batch.get("startup_s"), report_s, wall)
     return accounting_lines(keep_or_load(out / "results", acc), wall, bool(solved))
