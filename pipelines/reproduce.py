@@ -561,7 +561,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from pipelines.report.run_accounting import load_accounting, summary
         acc = load_accounting(args.out / "results")
         if acc is not None:
-            print(f"  accounting: {summary(acc)} (paper/REPORT.md, Timings)")
+            print(f"  accounting: {summary(acc)} ({args.out / 'REPORT.md'}, Timings)")
     for p in log.problems:
         print(f"PROBLEM {p}", file=sys.stderr)
     return 1 if log.problems else 0
