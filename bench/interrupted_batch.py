@@ -63,7 +63,8 @@ def job_holding_its_result(job, processed, key):
 
 def main(processed: Path, cache: Path, marks: Path) -> int:
     import pipelines.study.batch as batch
-    from pipelines.study.batch import Job, run_batch
+    from pipelines.study.batch import run_batch
+    from pipelines.study.jobs import Job
     # as a program started from a terminal: a process started in the background by a
     # non-interactive shell inherits SIGINT ignored, and Python then never raises KeyboardInterrupt
     signal.signal(signal.SIGINT, signal.default_int_handler)

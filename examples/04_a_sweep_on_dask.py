@@ -18,7 +18,8 @@ from model.defaults import DEFAULT_SETTINGS
 from pipelines.figures.style import plt
 from pipelines.processing.process import process_all
 from pipelines.runtime.executor import make_executor
-from pipelines.study.batch import Job, run_batch
+from pipelines.study.batch import run_batch
+from pipelines.study.jobs import Job
 from pipelines.virtual_lab.record import record_cohort
 
 

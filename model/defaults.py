@@ -137,7 +137,7 @@ DEFAULT_COST_CONSTANTS = CostConstants()
 #: condition and fibre combination, solved under the min-activation cost with seed 0 (study 2.6
 #: leaves the choice open; docs/modelling-choices.md, "The scaling rule"). A batch without this
 #: trial (a user's own recordings) takes its first slow-fast pedalling trial at the lowest
-#: cadence instead (pipelines.study.batch.reference_trial).
+#: cadence instead (pipelines.study.jobs.reference_trial).
 REFERENCE_SIMULATION = ("C01", "60rpm_13Nm", "slow-fast")
 
 

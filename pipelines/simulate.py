@@ -17,7 +17,7 @@ from model.defaults import REFERENCE_SIMULATION, ModelSettings
 from model.muscle_sets import MuscleSetError
 from solving.routes import SOLVER_ROUTES
 from pipelines.study.model_options import add_model_options, settings_from
-from pipelines.study.batch import reference_trial, sim_id
+from pipelines.study.jobs import reference_trial, sim_id
 from pipelines.study.one_simulation import simulate
 from pipelines.study.result_files import write_result
 

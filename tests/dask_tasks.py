@@ -108,7 +108,8 @@ def race_main(processed: str, cache: str, second: bool) -> None:
     `second` run starts once the other run is writing (a temporary file is in the cache)."""
     import pipelines.study.batch as batch
     import pipelines.study.result_files as result_files
-    from pipelines.study.batch import Job, run_batch
+    from pipelines.study.batch import run_batch
+    from pipelines.study.jobs import Job
     cache = Path(cache)
     if second:
         _wait_for(lambda: list(cache.glob(".*.tmp*")), "the first run to write")

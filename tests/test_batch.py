@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 
 import pipelines.study.batch as batch
-from pipelines.study.batch import Job, cache_key, code_version, run_batch, study_jobs
-from pipelines.study.run import select
+from pipelines.study.batch import cache_key, code_version, run_batch
+from pipelines.study.jobs import Job, select, study_jobs
 
 
 @pytest.fixture(scope="module")
@@ -274,7 +274,8 @@ def test_the_batch_orders_its_jobs_by_structure_without_pyomo():
     code = ("import sys\n"
             "from dataclasses import replace\n"
             "from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS\n"
-            "from pipelines.study.batch import Job, order_by_structure, muscle_units\n"
+            "from pipelines.study.batch import order_by_structure, muscle_units\n"
+            "from pipelines.study.jobs import Job\n"
             "tri = replace(DEFAULT_SETTINGS, muscles=MUSCLE_SETS['triceps-surae'])\n"
             "jobs = [Job('a', 'pedalling', 'C01_60rpm_13Nm', 'slow-fast', 'meta'),\n"
             "        Job('b', 'pedalling', 'C01_60rpm_13Nm', 'slow-fast', 'meta', settings=tri),\n"

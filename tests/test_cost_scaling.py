@@ -72,7 +72,7 @@ def test_two_settings_give_two_model_structures():
 
 def test_a_simulation_with_the_derived_constants_has_equal_scaled_terms_at_the_reference(virtual_lab):
     from pipelines.study.one_simulation import simulate
-    from pipelines.study.batch import reference_trial
+    from pipelines.study.jobs import reference_trial
     processed = virtual_lab[0] / "processed"
     trial, _ = reference_trial(processed)
     assert trial == "C01_60rpm_13Nm"
@@ -93,8 +93,8 @@ def test_a_min_activation_job_does_not_carry_the_eq24_constants(virtual_lab):
     whatever they are (so it can run before the rule's constants are known), a metabolic job one
     per value; the curves still count for both (they set the reported metabolic cost)."""
     from model.cost_scaling import settings_for_cost
-    from pipelines.study.batch import cache_key, code_version, study_jobs
-    from pipelines.study.run import reference_job
+    from pipelines.study.batch import cache_key, code_version
+    from pipelines.study.jobs import reference_job, study_jobs
     processed = virtual_lab[0] / "processed"
     other = replace(DEFAULT_SETTINGS, cost_constants=replace(DEFAULT_COST_CONSTANTS, s_meta=0.03, w_meta=0.95,
                                                              w_act=0.05))
@@ -126,7 +126,7 @@ def test_the_defaults_are_the_studys_constants_and_each_named_set_declares_the_r
     processed = virtual_lab[0] / "processed"
     cyclist, condition, fibres = REFERENCE_SIMULATION
     for muscles in MUSCLE_SETS.values():
-        # a set of knee muscles is run with the knee driven by them (pipelines.study.run.other_muscle_sets)
+        # a set of knee muscles is run with the knee driven by them (pipelines.study.jobs.other_muscle_sets)
         settings = replace(DEFAULT_SETTINGS, muscles=muscles, knee="muscles" if drives_the_knee(muscles) else "actuator")
         ref = simulate(processed, f"{cyclist}_{condition}", fibres, "act", 0, settings=settings)
         assert ref.ok, ref.message

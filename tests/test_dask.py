@@ -16,9 +16,9 @@ import pandas as pd
 import pytest
 
 import pipelines.study.batch as batch
-from pipelines.study.batch import run_batch, study_jobs
+from pipelines.study.batch import run_batch
 from pipelines.runtime.executor import DaskExecutor
-from pipelines.study.run import select
+from pipelines.study.jobs import select, study_jobs
 
 from dask_cluster import _free_port, cluster  # noqa: F401 - cluster is a fixture
 from dask_tasks import RACE_WAIT_S

@@ -184,7 +184,8 @@ def edited(tmp_path):
     trial's files. Yields state(), which gives (the job's cache key, whether the stage is up to
     date), and the copy's and the processed folder's paths."""
     from pipelines.runtime.stage_cache import Stage
-    from pipelines.study.batch import JOB_CODE, Job, cache_key
+    from pipelines.study.batch import JOB_CODE, cache_key
+    from pipelines.study.jobs import Job
     from solving.provenance import code_digest
     project, processed = tmp_path / "project", tmp_path / "processed"
     _copy_project(project)

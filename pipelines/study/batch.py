@@ -1,8 +1,5 @@
-"""The study's batch of simulations, in parallel and cached.
+"""A batch of simulations (jobs: pipelines.study.jobs), in parallel and cached.
 
-Jobs: 3 cyclists x 6 conditions x 2 fibre combinations x 2 costs (72 pedalling), the isometric
-task x 2 x 2 (4), and the sensitivity study of section 4 (one property at a time differing
-between the two plantarflexor fibres, all else mixed; one cyclist, 60 rpm / 13 N m, both costs).
 Each result is cached under a SHA-256 of everything it depends on: the processed trial and the
 cyclist's model (file contents), the fibre types, the cost, the model settings (cost constants,
 curve parameters, peak efficiencies, muscle set: `Job.settings`), the seeds, and the code a job
@@ -19,19 +16,17 @@ import json
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict
 from pathlib import Path
 from typing import Iterable
 
 
-from model.defaults import (DEFAULT_SETTINGS, FAST, FIBRE_COMBINATIONS, MIXED, REFERENCE_SIMULATION, SLOW,
-                            STUDY_MUSCLES, TENDON_STRAIN_AT_F0, ModelSettings)
-from model.fibres import FibreType
 from solving.provenance import code_digest, file_lock, sha256_file
 from pipelines.runtime.atomic import write_text_atomic
 from pipelines.runtime.executor import Executor, Outcome, make_executor
 from pipelines.runtime.machine import machine_description
-from pipelines.processing.processed import trial_meta, trial_metas
+from pipelines.processing.processed import trial_meta
+from pipelines.study.jobs import Job
 
 #: the module whose `simulate` a job runs (it builds the problem, from the trial on, and solves
 #: it) and the one that writes its result's files: what they import, at any depth, is the code a
@@ -43,104 +38,6 @@ JOB_CODE = ("pipelines.study.one_simulation", "pipelines.study.result_files")
 RUN_LOCK, WRITE_LOCK = "runs.lock", "write.lock"
 #: seeds tried after a failure, in order (the first attempt uses the job's own seed)
 RETRY_SEEDS = (101, 202)
-SENSITIVITY_TRIAL = ("C01", "60rpm_13Nm")
-
-
-def _variant(prop: str) -> tuple[FibreType, FibreType]:
-    """Two mixed fibres that differ only in `prop`, taking the slow and fast values."""
-    fields = {"V0": ("V0",), "curvature": ("k",), "time_constants": ("tau_act", "tau_deact")}[prop]
-    a = replace(MIXED, name=f"mixed-slow-{prop}", **{f: getattr(SLOW, f) for f in fields})
-    b = replace(MIXED, name=f"mixed-fast-{prop}", **{f: getattr(FAST, f) for f in fields})
-    return a, b
-
-
-SENSITIVITY = {f"sens-{p}": _variant(p) for p in ("V0", "curvature", "time_constants")}
-
-
-@dataclass(frozen=True)
-class Job:
-    sim_id: str
-    task: str            # pedalling, isometric, sensitivity
-    trial: str           # processed trial name, e.g. C01_60rpm_13Nm
-    fibres: str          # slow-fast, mixed-mixed, or a sensitivity variant
-    cost: str            # act, meta
-    seed: int = 0
-    settings: ModelSettings = DEFAULT_SETTINGS  # cost constants, curves, peak efficiencies
-
-    @property
-    def fibre_types(self) -> tuple[FibreType, ...]:
-        return FIBRE_COMBINATIONS.get(self.fibres) or SENSITIVITY[self.fibres]
-
-    @property
-    def muscles(self) -> str:
-        return self.settings.muscles.name
-
-
-def variant_suffix(settings: ModelSettings) -> str:
-    """What names a simulation's variant after trial_fibres_cost: the muscle set's name unless it
-    is the study's, and "compliant-tendon" (with its strain at F0 unless the default's) for a
-    compliant tendon; "" for the study's."""
-    suffix = "" if settings.muscles == STUDY_MUSCLES else f"_{settings.muscles.name}"
-    if settings.tendon.compliant:
-        default = settings.tendon.strain_at_F0 == TENDON_STRAIN_AT_F0
-        suffix += "_compliant-tendon" + ("" if default else f"-{settings.tendon.strain_at_F0:g}")
-    return suffix
-
-
-def sim_id(trial: str, fibres: str, cost: str, settings: ModelSettings) -> str:
-    """trial_fibres_cost and the variant's suffix (`variant_suffix`)."""
-    return f"{trial}_{fibres}_{cost}{variant_suffix(settings)}"
-
-
-def beyond_the_study(meta: dict) -> bool:
-    """A pedalling trial outside the study's design (a real cyclist's recording): simulated with
-    every named muscle set beside the batch's own (pipelines.study.run.run_simulations)."""
-    return meta["task"] == "pedalling" and not meta.get("study_condition", False)
-
-
-def reference_trial(processed: Path) -> tuple[str, str]:
-    """The trial of the scaling rule's reference simulation (model.defaults.REFERENCE_SIMULATION)
-    and why it is that one: C01's 60rpm_13Nm when present, otherwise the first slow-fast pedalling
-    trial at the lowest cadence (then lowest torque, then name). Raises if there is no pedalling
-    trial at all."""
-    cyclist, condition, _ = REFERENCE_SIMULATION
-    wanted = f"{cyclist}_{condition}"
-    if (processed / cyclist / f"{wanted}.csv").is_file():
-        return wanted, f"{wanted}, the project's reference simulation (model.defaults.REFERENCE_SIMULATION)"
-    found = []
-    for csv, meta in trial_metas(processed):
-        if meta.get("task") == "pedalling":
-            found.append((float(meta.get("cadence_rpm", 0.0)), float(meta.get("torque_nm", 0.0)), csv.stem))
-    if not found:
-        raise ValueError(f"{processed}: no processed pedalling trial, so the scaling rule has no "
-                         "reference simulation; process at least one pedalling trial")
-    cadence, _, trial = min(found)
-    return trial, (f"{trial} ({wanted} is not among the processed trials: the first pedalling trial at "
-                   f"the lowest cadence, {cadence:g} rpm)")
-
-
-def study_jobs(processed: Path, sensitivity: bool = True, seed: int = 0,
-               settings: ModelSettings = DEFAULT_SETTINGS, only_beyond_study: bool = False) -> list[Job]:
-    """Every simulation of the study for the processed trials present, with these settings (a
-    min-activation job without the eq. 2.4 constants: model.cost_scaling.settings_for_cost);
-    `only_beyond_study`: only the trials outside the study's design (`beyond_the_study`)."""
-    from model.cost_scaling import settings_for_cost
-    jobs = []
-    for csv, meta in trial_metas(processed):
-        trial = csv.stem
-        task = meta["task"]
-        if only_beyond_study and not beyond_the_study(meta):
-            continue
-        for fibres in FIBRE_COMBINATIONS:
-            for cost in ("act", "meta"):
-                jobs.append(Job(sim_id(trial, fibres, cost, settings), task, trial, fibres, cost, seed,
-                                settings_for_cost(settings, cost)))
-        if sensitivity and (meta["subject"], meta["trial"]) == SENSITIVITY_TRIAL:
-            for variant in SENSITIVITY:
-                for cost in ("act", "meta"):
-                    jobs.append(Job(sim_id(trial, variant, cost, settings), "sensitivity", trial, variant, cost, seed,
-                                    settings_for_cost(settings, cost)))
-    return jobs
 
 
 def code_version() -> str:

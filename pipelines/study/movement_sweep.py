@@ -28,8 +28,9 @@ import pandas as pd
 
 from model.defaults import DEFAULT_SETTINGS, ModelSettings
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
-from pipelines.study.batch import reference_trial, run_batch, study_jobs
-from pipelines.study.run import reference_job, rule_from_row
+from pipelines.study.batch import run_batch
+from pipelines.study.jobs import reference_job, reference_trial, study_jobs
+from pipelines.study.run import rule_from_row
 from pipelines.processing.processed import trial_metas
 
 #: ankle ranges of motion, deg: from below the submaximal measurements (24-26.9, Ericson et al.

@@ -41,10 +41,11 @@ import pandas as pd
 from model.defaults import (DEFAULT_COST_CONSTANTS, DEFAULT_SETTINGS, PEAK_EFFICIENCY_SOURCES, RIGID_TENDON,
                             TENDON_STRAIN_VALUES, ModelSettings, Tendon)
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
-from pipelines.study.batch import Job, reference_trial, run_batch, study_jobs
+from pipelines.study.batch import run_batch
+from pipelines.study.jobs import Job, reference_job, reference_trial, study_jobs
 from pipelines.study.findings import recruitment_order
 from pipelines.study.statistics import slow_fast_ratio
-from pipelines.study.run import reference_job, rule_from_row
+from pipelines.study.run import rule_from_row
 from pipelines.processing.processed import trial_meta
 
 #: w_meta values (w_act = 1 - w_meta): from equal weights (0.5) up to 0.99, dense near 1,

@@ -18,54 +18,17 @@ from pathlib import Path
 
 import pandas as pd
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
-from model.defaults import DEFAULT_SETTINGS, MUSCLE_SETS, REFERENCE_SIMULATION, ModelSettings
-from model.muscle_sets import MuscleSetError, drives_the_knee
+from model.defaults import DEFAULT_SETTINGS, ModelSettings
+from model.muscle_sets import MuscleSetError
 from pipelines.runtime.atomic import write_atomic, write_text_atomic
-from pipelines.study.batch import Job, merge_batch_stats, reference_trial, run_batch, study_jobs
+from pipelines.study.batch import merge_batch_stats, run_batch
+from pipelines.study.jobs import StudyPlan, study_plan
 from pipelines.runtime.executor import (Executor, SchedulerUnreachable, add_scheduler_option, executor_note,
                                        make_executor)
 from pipelines.study.model_options import add_model_options, settings_from
 from pipelines.study.statistics import simulations_table
-
-
-def _fields(j: Job) -> dict[str, str]:
-    cyclist, condition = j.trial.split("_", 1)
-    return {"cyclist": cyclist, "condition": condition, "fibres": j.fibres, "cost": j.cost, "task": j.task,
-            "muscles": j.muscles}
-
-
-def select(jobs: list[Job], only: list[str] | None) -> list[Job]:
-    """The jobs that --only names: each term is a cyclist, a condition label (or 'isometric'), a
-    fibre combination, a cost or a task; terms of one kind are alternatives, kinds combine, so
-    `--only C01 60rpm_13Nm 140rpm_13Nm` is cyclist C01 at either condition. An unknown term is an
-    error that lists the known ones."""
-    if not only:
-        return jobs
-    known: dict[str, set[str]] = {}
-    for j in jobs:
-        for kind, value in _fields(j).items():
-            known.setdefault(kind, set()).add(value)
-    wanted: dict[str, set[str]] = {}
-    for term in only:
-        kinds = [k for k, values in known.items() if term in values]
-        if not kinds:
-            raise ValueError(f"--only {term!r} matches no simulation; known: " + "; ".join(
-                f"{k}: {', '.join(sorted(v))}" for k, v in known.items()))
-        for k in kinds:
-            wanted.setdefault(k, set()).add(term)
-    return [j for j in jobs if all(_fields(j)[k] in v for k, v in wanted.items())]
-
-
-def reference_job(trial: str, settings: ModelSettings, seed: int = 0) -> Job:
-    """The rule's reference simulation: `trial`, slow-fast, min-activation, with `settings` (only
-    their curves and peak efficiencies matter: they fix the metabolic term at that optimum)."""
-    from model.cost_scaling import settings_for_cost
-    from pipelines.study.batch import sim_id
-    fibres = REFERENCE_SIMULATION[2]
-    return Job(sim_id(trial, fibres, "act", settings) + "_scaling-reference", "pedalling", trial, fibres,
-               "act", seed, settings_for_cost(settings, "act"))
 
 
 def rule_from_row(settings: ModelSettings, row: dict, note: str = "") -> tuple[ModelSettings, dict]:
@@ -89,89 +52,54 @@ def rule_from_row(settings: ModelSettings, row: dict, note: str = "") -> tuple[M
     return (declared if is_the_rules(info["declared_s_meta"], c.s_meta) else derived), info
 
 
-def scaled_settings_of(processed: Path, cache: Path, settings: list[ModelSettings],
-                       workers: int | None = None, progress: bool = True, seed: int = 0,
-                       executor=None, beside: list[Job] | tuple = ()) -> tuple[list[tuple[ModelSettings, dict]], list[dict], dict]:
-    """The scaling rule for each of `settings` (each muscle set has its own reference
-    simulation), their references solved in one batch with `beside`: ([(the settings with the
-    rule's s_meta, the report's entry)], the rows of `beside`, the batch's stats)."""
-    trial, note = reference_trial(processed)
-    refs = [reference_job(trial, s, seed) for s in settings]
-    rows, stats = run_batch(processed, cache, [*refs, *beside], workers, progress, executor=executor)
-    return [rule_from_row(s, row, note) for s, row in zip(settings, rows)], rows[len(refs):], stats
-
-
-def other_muscle_sets(settings: ModelSettings) -> list[ModelSettings]:
-    """The settings with each named muscle set other than their own (model.defaults.MUSCLE_SETS)
-    that suits their knee: a set of knee muscles (model.muscle_sets.drives_the_knee) where the
-    knee is driven by muscles, the others where it has the study's ideal actuator (whose knee
-    muscles would be idle). The trials beyond the study's design run with these too
-    (pipelines.study.batch.beyond_the_study)."""
-    muscles_drive = settings.knee == "muscles"
-    return [replace(settings, muscles=s) for s in MUSCLE_SETS.values()
-            if s != settings.muscles and drives_the_knee(s) == muscles_drive]
-
-
-def batch_jobs(processed: Path, sensitivity: bool, settings: ModelSettings,
-               others: list[ModelSettings]) -> list[Job]:
-    """The study's jobs with `settings`, and those of the trials beyond its design with each of
-    `others`."""
-    jobs = study_jobs(processed, sensitivity, settings=settings)
-    for s in others:
-        jobs += study_jobs(processed, False, settings=s, only_beyond_study=True)
-    return jobs
-
-
 def run_simulations(processed: Path, out: Path, cache: Path, workers: int | None = None,
                     only: list[str] | None = None, sensitivity: bool = True,
                     progress: bool = True, settings: ModelSettings = DEFAULT_SETTINGS,
                     scheduler: str | None = None, rule_for_every_set: bool = False,
                     executor: Executor | None = None) -> tuple[pd.DataFrame, list[dict], dict, dict]:
-    """The batch with the settings' constants (solved or from the cache), the scaling rule's
-    reference simulation of each muscle set beside it, and paper/results/simulations.csv,
-    rewritten only when its content changed. The trials beyond the study's design (a real
-    cyclist's) run with every other named muscle set too (`other_muscle_sets`). A muscle set that
+    """The run's jobs (pipelines.study.jobs.study_plan: the study's with the settings' constants,
+    the trials beyond its design with every other named muscle set too, and the scaling rule's
+    reference of each muscle set), solved or taken from the cache, and
+    paper/results/simulations.csv, rewritten only when its content changed. A muscle set that
     declares no s_meta (model.muscle_sets) gets the rule's: its reference and the min-activation
     jobs (which read no eq. 2.4 constant) run first, then the rest; with `rule_for_every_set`, so
-    does every set, its declared s_meta kept only where the rule gives it (as the robustness sweeps
-    run a point). Returns (simulations table,
-    result rows, batch stats, the scaling rule as this run found it: the report's entry of the
-    settings' set with "settings" and, per other muscle set, "other_sets"). On `executor` if
-    given (left open for the caller's next work), else on make_executor(workers, scheduler)."""
-    from model.cost_scaling import settings_for_cost
-    candidates = other_muscle_sets(settings)
-    wanted = select(batch_jobs(processed, sensitivity, settings, candidates), only)
-    others = [s for s in candidates if any(j.settings.muscles == s.muscles for j in wanted)]
-    sets = declared = [settings, *others]
-    undeclared = [s for s in sets if rule_for_every_set or s.resolved().cost_constants.s_meta is None]
+    does every set. Returns (simulations table, result rows, batch stats, the scaling rule as this
+    run found it: `rule_entries`). On `executor` if given (left open for the caller's next
+    work), else on make_executor(workers, scheduler)."""
+    plan = declared = study_plan(processed, settings, sensitivity, only, rule_for_every_set)
     # one executor for both parts: a LocalCluster starts once (only if either has work), sized
     # for the whole batch
     with contextlib.nullcontext(executor) if executor is not None else make_executor(workers, scheduler) as ex:
         if hasattr(ex, "expect"):
-            ex.expect(len(wanted) + len(sets))
+            ex.expect(len(plan.jobs) + len(plan.sets))
         first = None
-        if undeclared:  # the rule in earnest: its references first, with the jobs that need no s_meta
-            ruled, _, first = scaled_settings_of(processed, cache, undeclared, workers, progress, executor=ex,
-                                                 beside=[j for j in wanted if j.cost == "act"])
-            sets = [next((d for u, (d, _) in zip(undeclared, ruled) if u == s), s) for s in sets]
-        settings, others = sets[0], sets[1:]
-        jobs = select(batch_jobs(processed, sensitivity, settings, others), only)
-        trial, note = reference_trial(processed)
-        refs = [reference_job(trial, s) for s in sets]
-        all_rows, batch_stats = run_batch(processed, cache, [*refs, *jobs], workers, progress, executor=ex)
+        if plan.undeclared:  # the rule in earnest: its references first, with the jobs that need no s_meta
+            rows, first = run_batch(processed, cache, plan.rule_first(), workers, progress, executor=ex)
+            plan = plan.ruled([rule_from_row(s, row, plan.note)[0] for s, row in zip(plan.undeclared, rows)])
+        rows, batch_stats = run_batch(processed, cache, [*plan.references, *plan.jobs], workers, progress,
+                                      executor=ex)
     if first is not None:
         batch_stats = merge_batch_stats(first, batch_stats)
-    rows = all_rows[len(refs):]
-    infos = [rule_from_row(s, row, note)[1] for s, row in zip(declared, all_rows[:len(refs)])]
+    references, rows = rows[:len(plan.references)], rows[len(plan.references):]
     sims = simulations_table(rows, processed)
     csv = out / "results" / "simulations.csv"
     text = sims.to_csv(index=False, float_format="%.6g")
     if not csv.is_file() or csv.read_text() != text:
         write_text_atomic(csv, text)
-    used = {s.muscles.name: settings_for_cost(s, "meta").cost_constants.s_meta for s in sets}
-    scaling = [info | {"used_s_meta": used[info["muscles"]]} for info in infos]
-    return sims, rows, batch_stats, scaling[0] | {"settings": settings, "other_sets": {
-        s.muscles.name: info | {"settings": s} for s, info in zip(others, scaling[1:])}}
+    return sims, rows, batch_stats, rule_entries(declared, plan, references)
+
+
+def rule_entries(declared: StudyPlan, plan: StudyPlan, references: list[dict]) -> dict:
+    """The scaling rule as a run found it, from its references' rows: the report's entry
+    (`rule_from_row`, with the settings as `declared` gave them, and the s_meta the metabolic
+    simulations used) of the study's settings, with the settings it ran ("settings") and, per
+    other muscle set, the same ("other_sets")."""
+    from model.cost_scaling import settings_for_cost
+    used = {s.muscles.name: settings_for_cost(s, "meta").cost_constants.s_meta for s in plan.sets}
+    entries = [rule_from_row(s, row, plan.note)[1] | {"used_s_meta": used[s.muscles.name]}
+               for s, row in zip(declared.sets, references)]
+    return entries[0] | {"settings": plan.sets[0], "other_sets": {
+        s.muscles.name: entry | {"settings": s} for s, entry in zip(plan.sets[1:], entries[1:])}}
 
 
 #: the code Table 1 and its statistics are computed and written by (`study_statistics` here;
