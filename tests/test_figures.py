@@ -101,7 +101,7 @@ def test_the_process_that_hands_out_the_result_figures_loads_no_matplotlib():
     import sys
     from pathlib import Path
     code = ("import sys, pipelines.figures.result_figures\n"
-            "print(any(m.startswith(('matplotlib', 'seaborn')) for m in sys.modules))")
+            "print(any(m.startswith('matplotlib') for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1],
                          capture_output=True, text=True, check=True).stdout
     assert out == "False\n"

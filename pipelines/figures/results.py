@@ -9,7 +9,7 @@ import pandas as pd
 
 from model.leg import forward_kinematics
 from pipelines.figures.result_figures import STUDY_FIGURES
-from pipelines.figures.style import combination_colour, fibre_colour, plt, save_figure, sns
+from pipelines.figures.style import combination_colour, fibre_colour, grouped_bars, plt, save_figure
 from pipelines.processing.processed import load_trial
 from pipelines.processing.calibration import SubjectModel
 from pipelines.study.statistics import CONDITION_ORDER
@@ -161,9 +161,11 @@ COST_NAMES = {"meta": "min-metabolic-activation", "act": "min-activation"}
 
 
 def _hatch(ax, hatched: list[bool]) -> None:
-    """Hatch the bars of the hue levels flagged in `hatched` (seaborn draws one container per level)."""
-    for container, h in zip(ax.containers, hatched):
-        for bar in getattr(container, "patches", container):
+    """Hatch the bars of the hue levels flagged in `hatched` (one BarContainer per level:
+    pipelines.figures.style.grouped_bars)."""
+    from matplotlib.container import BarContainer
+    for container, h in zip([c for c in ax.containers if isinstance(c, BarContainer)], hatched):
+        for bar in container.patches:
             bar.set_hatch(SECOND_HATCH if h else "")
             bar.set_edgecolor("white")
 
@@ -194,7 +196,7 @@ def _condition_order(conditions) -> list[str]:
 
 def fig6(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list[Path]:
     """Mean plantarflexor fibre activation per condition, bars = mean over cyclists, error bars
-    = s.d. over cyclists (seaborn)."""
+    = s.d. over cyclists."""
     long = _activation_long(sims)
     conds = _condition_order(long.condition)
     series = [s for s in ("slow-fast: pf1 (slow)", "slow-fast: pf2 (fast)", "mixed-mixed: pf1 (mixed)",
@@ -205,9 +207,7 @@ def fig6(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
     for ax, cost in zip(axes, ("meta", "act")):
         g = long[long.cost == cost]
-        sns.barplot(data=g, x="condition", y="activation", hue="series", order=conds, hue_order=series,
-                    palette=palette, errorbar="sd", capsize=0.15, err_kws={"linewidth": 1}, ax=ax,
-                    legend=False)
+        grouped_bars(ax, g, "condition", "activation", "series", conds, series, palette)
         _hatch(ax, hatched)
         ax.set_title(f"({'ab'[list(axes).index(ax)]}) {COST_NAMES[cost]}", loc="left", fontsize=10)
         ax.set_xticks(range(len(conds)))
@@ -224,7 +224,7 @@ def fig6(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
 
 def fig7(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list[Path]:
     """Total plantarflexor metabolic cost per condition (pedalling, J/kg/m) and of the isometric
-    task (J/kg), by fibre combination and cost; error bars = s.d. over cyclists (seaborn)."""
+    task (J/kg), by fibre combination and cost; error bars = s.d. over cyclists."""
     d = _ok(sims)
     d = d[d.task != "sensitivity"].copy()
     d["series"] = d.fibres + ", " + d.cost.map(COST_NAMES).fillna(d.cost)
@@ -238,9 +238,7 @@ def fig7(sims: pd.DataFrame, rows: dict, processed: Path, out_dir: Path) -> list
         if not len(data):
             ax.set_axis_off()
             continue
-        sns.barplot(data=data, x="condition", y="metabolic_cost", hue="series", order=order,
-                    hue_order=series, palette=palette, errorbar="sd", capsize=0.15,
-                    err_kws={"linewidth": 1}, ax=ax, legend=False)
+        grouped_bars(ax, data, "condition", "metabolic_cost", "series", order, series, palette)
         _hatch(ax, hatched)
         ax.set_xlabel("")
         ax.set_xticks(range(len(order)))

@@ -30,7 +30,7 @@ from solving.provenance import PROJECT_ROOT, code_files, file_digests, relative_
 from pipelines.runtime.atomic import write_text_atomic
 
 #: libraries whose version can change a stage's numbers or figures (a new version reruns)
-LIBRARIES = ("numpy", "scipy", "pandas", "matplotlib", "seaborn", "statsmodels", "ezc3d", "opensim")
+LIBRARIES = ("numpy", "scipy", "pandas", "matplotlib", "statsmodels", "ezc3d", "opensim")
 #: bumped when the stamp's layout or meaning changes
 STAMP_FORMAT = 1
 
