@@ -85,7 +85,7 @@ class InlineExecutor:
     def __exit__(self, *exc):
         pass
 
-    def run(self, fn, tasks):
+    def run(self, fn, tasks, groups=None):
         from pipelines.runtime.executor import Outcome
         for key, args in tasks.items():
             yield Outcome(key, value=fn(*args))

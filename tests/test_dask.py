@@ -133,14 +133,28 @@ def test_the_same_batch_on_an_existing_cluster_through_scheduler(lab, by_process
         assert len(c.nthreads()) == 1
 
 
+def test_a_worker_takes_the_next_task_of_a_group_it_has_run_else_the_first_in_line():
+    from collections import deque
+    from pipelines.runtime.executor import next_in_line
+    queue = deque(["a1", "b1", "a2", "c1", "b2"])
+    groups = {"a1": "A", "a2": "A", "b1": "B", "b2": "B", "c1": "C"}
+    assert next_in_line(queue, groups, set()) == "a1"          # a new worker: the first in line
+    assert next_in_line(queue, groups, {"B"}) == "b1"
+    assert next_in_line(queue, groups, {"C", "B"}) == "b1"     # the first in line of its groups
+    assert next_in_line(queue, groups, {"D"}) == "a1"          # none of its groups left
+
+
 @pytest.mark.slow
-def test_dead_workers_and_errors_on_a_local_cluster(tmp_path):
+@pytest.mark.parametrize("grouped", [False, True], ids=["in-line", "by-group"])
+def test_dead_workers_and_errors_on_a_local_cluster(tmp_path, grouped):
     from dask_tasks import square_or_die
     tasks = {f"t{x}": (x, str(tmp_path)) for x in (1, 13, 2, -1, 3, 7, 4)}
+    # by group: each task sent to a worker of its own choosing (a dead one's task to a live one)
+    groups = {k: int(k[1:]) % 2 for k in tasks} if grouped else None
     with DaskExecutor(workers=2) as ex:
         assert ex.local_workers == 0  # nothing running yet: the figures are drawn in the caller
         out = {}
-        for o in ex.run(square_or_die, tasks):
+        for o in ex.run(square_or_die, tasks, groups):
             assert o.key not in out  # one outcome per task
             out[o.key] = o
         assert isinstance(ex.startup_s, float)  # how long it took is the benchmark's business, not a test's

@@ -48,7 +48,8 @@ class Outcome:
 
 
 class Executor(Protocol):
-    def run(self, fn: Callable[..., Any], tasks: dict[str, tuple]) -> Iterator[Outcome]: ...
+    def run(self, fn: Callable[..., Any], tasks: dict[str, tuple],
+            groups: dict[str, Any] | None = None) -> Iterator[Outcome]: ...
 
 
 # --- Dask ----------------------------------------------------------------------------------------
@@ -95,6 +96,12 @@ def _call(fn: Callable[..., Any], args: tuple) -> tuple[bool, Any]:
         return False, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
 
 
+def next_in_line(queue: deque, groups: dict[str, Any], seen: set) -> str:
+    """The task a worker that has run tasks of the groups `seen` takes next: the first in line of
+    one of those groups, else the first in line."""
+    return next((k for k in queue if groups.get(k) in seen), queue[0])
+
+
 class SchedulerUnreachable(ConnectionError):
     """--scheduler names an address where no Dask scheduler answers."""
 
@@ -112,7 +119,11 @@ class DaskExecutor:
 
     Tasks are submitted no faster than the cluster has threads (so a task never waits in the
     queue of a worker that another task kills) in the order given, the next as soon as one ends,
-    before its outcome is fetched and handed to the caller. A task whose worker dies is
+    before its outcome is fetched and handed to the caller. With `groups` (each task's group: for
+    the batch, the model structure its job builds and compiles, seconds of a worker's CPU that the
+    worker keeps for the group's next jobs), each task goes to a worker with a free thread, the
+    first in line of a group that worker has run before if there is one, else the first in line:
+    so a structure is made on as few workers as keeping them all busy allows. A task whose worker dies is
     resubmitted up to `crash_retries` times, then reported as crashed; an exception in fn is an
     error, not retried; Ctrl-C cancels the tasks, closes a LocalCluster started here and
     re-raises. `startup_s` is the time the cluster took to start (or to connect to).
@@ -129,6 +140,7 @@ class DaskExecutor:
         self.expected_tasks = 0
         self._cluster = None
         self._client = None
+        self._groups_of: dict[str, set] = {}   # worker address -> the groups it has run (`run`)
 
     @property
     def local_workers(self) -> int:
@@ -187,6 +199,7 @@ class DaskExecutor:
         cluster keeps running)."""
         client, cluster = self._client, self._cluster
         self._client = self._cluster = None
+        self._groups_of = {}
         if client is not None:
             try:
                 client.close(timeout=CLOSE_TIMEOUT_S)
@@ -195,12 +208,22 @@ class DaskExecutor:
         if cluster is not None:
             _close_local_cluster(cluster)
 
+    def _free_threads(self, busy) -> dict[str, int]:
+        """Free threads per worker of the cluster now, given the workers of the tasks running
+        (`busy`, one entry a task); the workers in their order of joining."""
+        nthreads = self._client.nthreads()
+        taken: dict[str, int] = {}
+        for worker in busy:
+            taken[worker] = taken.get(worker, 0) + 1
+        return {w: n - taken.get(w, 0) for w, n in nthreads.items() if n > taken.get(w, 0)}
+
     def _capacity(self) -> int:
         """How many tasks the cluster can run at once now (its threads; at least one, so that
         the work waits on a cluster whose workers have not joined yet)."""
         return max(1, sum(self._client.nthreads().values()))
 
-    def run(self, fn: Callable[..., Any], tasks: dict[str, tuple]) -> Iterator[Outcome]:
+    def run(self, fn: Callable[..., Any], tasks: dict[str, tuple],
+            groups: dict[str, Any] | None = None) -> Iterator[Outcome]:
         if not tasks:
             return
         self._start(len(tasks))
@@ -211,16 +234,35 @@ class DaskExecutor:
         queue = deque(tasks)
         attempts = {k: 0 for k in tasks}
         running: dict = {}   # future -> task key
+        placed: dict = {}    # future -> the worker it was sent to (with `groups`)
+
+        def send(key: str, worker: str | None) -> None:
+            attempts[key] += 1
+            # loose: a worker that left meanwhile does not hold the task
+            where = {"workers": [worker], "allow_other_workers": True} if worker else {}
+            fut = self._client.submit(_call, fn, tasks[key], pure=False,
+                                      key=f"{key}-{run_id}-try{attempts[key]}", **where)
+            running[fut] = key
+            if worker:
+                placed[fut] = worker
+                self._groups_of.setdefault(worker, set()).add(groups.get(key))
+            fut.add_done_callback(lambda _: finished.set())
 
         def submit() -> None:
-            capacity = self._capacity() if queue else 0
-            while queue and len(running) < capacity:
-                key = queue.popleft()
-                attempts[key] += 1
-                fut = self._client.submit(_call, fn, tasks[key], pure=False,
-                                          key=f"{key}-{run_id}-try{attempts[key]}")
-                running[fut] = key
-                fut.add_done_callback(lambda _: finished.set())
+            if not queue:
+                return
+            if groups is None:
+                capacity = self._capacity()
+                while queue and len(running) < capacity:
+                    send(queue.popleft(), None)
+                return
+            for worker, free in self._free_threads(placed.values()).items():
+                for _ in range(free):
+                    if not queue:
+                        return
+                    key = next_in_line(queue, groups, self._groups_of.get(worker, set()))
+                    queue.remove(key)
+                    send(key, worker)
 
         try:
             while queue or running:
@@ -228,6 +270,8 @@ class DaskExecutor:
                 finished.wait(POLL_S)
                 finished.clear()
                 done = {f: running.pop(f) for f in [f for f in running if f.done()]}
+                for f in done:
+                    placed.pop(f, None)
                 # the next tasks go out before the results are fetched and handed to the caller,
                 # who records them: a worker waits for neither (a median of 36 ms a task here
                 # when it did, a seventh of a warm solve beside another)

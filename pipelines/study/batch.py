@@ -160,11 +160,12 @@ def order_by_structure(jobs: list[Job], nodes: list | None = None) -> list[Job]:
     batch over trials of several grids) first, then the rest structure by structure, those
     with the fewest first. A structure's compiled solver costs seconds to make (about 4 s
     for the triceps surae's 7 units, 2 s for the study's 3, saving included; about linear in the
-    nodes) and about one to load once another process saved it (solving.compiled_route), and each
-    worker keeps one built model per structure (pipelines.study.one_simulation.model_for): so the
-    workers compile different structures at the start, the slowest at once, no compile lands at
-    the batch's tail, and a worker meets a structure it did not compile when its solver is long
-    saved, not while another worker is still making it."""
+    nodes; loading the conversion another process saved spares the conversion, not the
+    solver's creation: solving.compiled_route), and each worker keeps one built model per
+    structure (pipelines.study.one_simulation.model_for): so the workers make different
+    structures at the start, the slowest at once, and no make lands at the batch's tail; the
+    executor then gives a worker the next job of a structure it has (`run_batch`'s groups), so a
+    structure is made on a second worker only where the first has no other work left."""
     return [jobs[i] for i in _structure_order(jobs, nodes)]
 
 
@@ -213,7 +214,9 @@ def _run_missing(folders: list[Path], cache: Path, jobs: list[Job], workers: int
     todo = list(missing.values())
     # several folders may hold several grids, each its own structure
     grids = [trial_meta(folders[i], jobs[i].trial).get("nodes") for i in todo] if len(set(folders)) > 1 else None
+    grid_of = dict(zip(todo, grids or ()))
     todo = [todo[k] for k in _structure_order([jobs[i] for i in todo], grids)]
+    groups = {keys[i]: (structure_of(jobs[i]), grid_of.get(i)) for i in todo}
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()
     kinds: dict[str, int] = {}
@@ -229,7 +232,7 @@ def _run_missing(folders: list[Path], cache: Path, jobs: list[Job], workers: int
         tasks = {keys[i]: (jobs[i], folders[i], keys[i]) for i in todo}
         ex = executor or make_executor(min(workers, len(tasks)), scheduler)
         try:
-            for outcome in ex.run(run_job, tasks):
+            for outcome in ex.run(run_job, tasks, groups):  # a structure on as few workers as may be
                 kind = record_outcome(outcome, cache)  # one job's fault does not stop the batch
                 kinds[kind] = kinds.get(kind, 0) + 1
                 if kind == "error" and outcome.value is not None:
