@@ -161,7 +161,10 @@ def test_dead_workers_and_errors_on_a_local_cluster(tmp_path, grouped):
         assert ex.local_workers == 2   # up, on this machine: the batch's workers can draw the figures
     assert set(out) == set(tasks)
     for x in (1, 2, 3, 4):
-        assert out[f"t{x}"].value == x * x and out[f"t{x}"].attempts == 1 and out[f"t{x}"].returned
+        # by group, the next task may go to the worker that has just finished one and kill it
+        # before that result is fetched: the result is lost, and the task is run again
+        assert out[f"t{x}"].value == x * x and out[f"t{x}"].returned
+        assert out[f"t{x}"].attempts == 1 or (grouped and out[f"t{x}"].attempts == 2)
     assert out["t13"].value == 169 and out["t13"].attempts == 2            # killed once, retried
     assert out["t-1"].crashed and out["t-1"].attempts == 2                 # killed every time
     assert "tried 2 times" in out["t-1"].crashed and not out["t-1"].returned

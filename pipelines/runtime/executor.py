@@ -294,11 +294,21 @@ class DaskExecutor:
             raise
 
     def _collect(self, fut, key: str, attempts: int) -> Outcome | None:
+        """The task's outcome, or None to run it again: its worker died while running it (up to
+        `crash_retries` times), or after it finished and before its result was fetched (the
+        next task goes out first: one that kills its worker at once loses the result held there,
+        which Dask then marks lost and never computes again)."""
         from concurrent.futures import CancelledError
 
         from distributed import KilledWorker
         try:
-            returned, value = fut.result()
+            while True:
+                try:
+                    returned, value = fut.result(timeout=POLL_S)
+                    break
+                except TimeoutError:
+                    if fut.status == "lost":
+                        return None
         except KilledWorker as exc:
             if attempts <= self.crash_retries:
                 return None
