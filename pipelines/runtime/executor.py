@@ -123,9 +123,9 @@ class DaskExecutor:
     the batch, the model structure its job builds and compiles, seconds of a worker's CPU that the
     worker keeps for the group's next jobs), each task goes to a worker with a free thread, the
     first in line of a group that worker has run before if there is one, else the first in line:
-    so a structure is made on as few workers as keeping them all busy allows. A task whose worker dies is
-    resubmitted up to `crash_retries` times, then reported as crashed; an exception in fn is an
-    error, not retried; Ctrl-C cancels the tasks, closes a LocalCluster started here and
+    so a structure is made on as few workers as keeping them all busy allows. A task whose worker
+    dies is resubmitted up to `crash_retries` times, then reported as crashed; an exception in fn
+    is an error, not retried; Ctrl-C cancels the tasks, closes a LocalCluster started here and
     re-raises. `startup_s` is the time the cluster took to start (or to connect to).
     """
 
