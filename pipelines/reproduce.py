@@ -76,6 +76,8 @@ class RunLog:
 StageFn = tuple[str, Callable[[Options, RunLog], None]]
 #: the stage modules a stage runs (what they import is found by pipelines.runtime.stage_cache)
 PROCESSING_CODE = ("pipelines.processing.process",)
+#: what processes the real cyclists, in their own process (`_start_real_cyclists`)
+PROCESS_REAL_CYCLISTS = "pipelines.processing.process:process_cyclist_folders"
 REAL_CYCLISTS_CODE = ("pipelines.processing.process", "pipelines.processing.opensim_cyclist")
 VELOCITY_CODE = ("pipelines.study.velocity_at_peak_force",)
 VIRTUAL_LAB_CODE = ("pipelines.virtual_lab.record", "pipelines.figures.virtual_lab")
@@ -279,13 +281,15 @@ def _start_real_cyclists(args: Options) -> RealCyclists:
     record = stage.up_to_date()
     if record is not None or not folders:
         return RealCyclists(stage, folders, outputs, record or {})
-    from pipelines.processing.process import Options, process_cyclist_folders  # SciPy's import: only to run
-    from pipelines.runtime.own_process import OwnProcess
+    from pipelines.processing.pipeline_settings import Options as ProcessingOptions
+    from pipelines.runtime.own_process import OwnProcess, call
     stage.begin()
-    options = Options(allow=frozenset(args.allow), rotate_lab=args.rotate_lab)
+    options = ProcessingOptions(allow=frozenset(args.allow), rotate_lab=args.rotate_lab)
     process = OwnProcess()
+    # by name: processing and SciPy (a second of CPU) are imported there, not first here, where
+    # the virtual lab then starts at once beside it
     return RealCyclists(stage, folders, outputs, process=process, job=process.submit(
-        process_cyclist_folders, [f for _, f in folders], args.processed, options))
+        call, PROCESS_REAL_CYCLISTS, [f for _, f in folders], args.processed, options))
 
 
 def _finish_real_cyclists(log: RunLog, started: RealCyclists) -> bool:

@@ -208,6 +208,42 @@ def test_the_real_cyclists_are_stamped_apart_from_the_cohort(tmp_path):
     assert cohort.up_to_date() is None and cyclists.up_to_date() is not None
     assert _real_cyclists_stage(replace(args, allow=("cadence",)), [("R01", real)]).up_to_date() is None
 
+def test_the_real_cyclists_are_handed_over_by_name_without_importing_processing_first(tmp_path):
+    """The process that starts the real cyclists hands their processing to their own process by
+    name: it imports neither processing nor SciPy for it (a second of CPU before the virtual lab
+    could start beside them); the name is that of the function that processes them."""
+    import subprocess
+    import sys
+    from importlib import import_module
+    real = tmp_path / "real"
+    real.mkdir()
+    (real / "R01_subject.json").write_text('{"id": "R01"}')
+    code = f"""
+import sys
+from pathlib import Path
+import pipelines.runtime.own_process as own_process
+from model.defaults import DEFAULT_SETTINGS
+from pipelines.reproduce import Options, _start_real_cyclists
+sent = []
+class Process:
+    def submit(self, fn, *args):
+        sent.append(args)
+own_process.OwnProcess = Process
+root = Path({str(tmp_path)!r})
+(root / "raw").mkdir()
+args = Options(out=root / "paper", raw=root / "raw", truth=root / "truth", processed=root / "processed",
+               real_cyclists=(root / "real",), seed=0, cache=root / "cache", jobs=None, scheduler=None,
+               only=None, settings=DEFAULT_SETTINGS, allow=(), benchmark=False, rotate_lab=False)
+_start_real_cyclists(args)
+print(sent[0][0], "pipelines.processing.process" in sys.modules, "scipy.signal" in sys.modules)
+"""
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1],
+                         capture_output=True, text=True, check=True).stdout.split()
+    assert out[1:] == ["False", "False"]
+    module, name = out[0].split(":")
+    assert getattr(import_module(module), name).__name__ == "process_cyclist_folders"
+
+
 # --- the solver-chain check, stamped ---------------------------------------------------------------
 
 @pytest.fixture

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from pipelines.recordings.reference_data import reference_model
 
@@ -270,3 +271,13 @@ EMG_NOISE_MIN_MODULATION = 2.0
 #: DelSys Inc.); 175 Hz lies between. So a muscle active throughout the cycle (unmodulated, but
 #: with EMG's spectrum) is not called noise
 EMG_NOISE_MIN_MEDIAN_HZ = 175.0
+
+
+@dataclass(frozen=True)
+class Options:
+    """Deliberate departures from the defaults above, each recorded in the processing report
+    (here, not in pipelines.processing.process: a process that only hands work to another
+    makes them without importing processing and SciPy)."""
+
+    allow: frozenset[str] = frozenset()   # plausibility checks overridden (plausibility.OVERRIDABLE)
+    rotate_lab: bool = False              # rotate a lab frame other than x forward, y up

@@ -18,7 +18,7 @@ import shutil
 import sys
 import time
 from collections.abc import Collection
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,7 @@ from pipelines.processing.pelvis import pelvis_columns
 from pipelines.recordings.markersets import MarkerSet, load_marker_set
 from pipelines.processing import plausibility
 from pipelines.processing import pipeline_settings
+from pipelines.processing.pipeline_settings import Options
 from pipelines.processing.plausibility import Checks
 from pipelines.processing.calibration import calibrate, save_model
 from pipelines.processing.isometric import isometric_peak_force, isometric_trial
@@ -40,14 +41,6 @@ from pipelines.recordings import RecordingError, read_recording, validate
 from pipelines.recordings.recording import FORCE_UNITS
 from pipelines.recordings.subject import read_subject
 from pipelines.processing.summary import summary_lines  # noqa: F401 - its home was here
-
-
-@dataclass(frozen=True)
-class Options:
-    """Deliberate departures from the defaults, each recorded in the report."""
-
-    allow: frozenset[str] = frozenset()   # plausibility checks overridden (plausibility.OVERRIDABLE)
-    rotate_lab: bool = False              # rotate a lab frame other than x forward, y up
 
 
 def _validate_against_truth(truth_dir: Path, sid: str, label: str, tk, bounds) -> dict:
