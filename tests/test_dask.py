@@ -168,8 +168,9 @@ def test_dead_workers_and_errors_on_a_local_cluster(tmp_path, grouped):
     assert out["t13"].value == 169 and out["t13"].attempts == 2            # killed once, retried
     assert out["t-1"].crashed and out["t-1"].attempts == 2                 # killed every time
     assert "tried 2 times" in out["t-1"].crashed and not out["t-1"].returned
-    err = out["t7"].error                                                  # raised: not retried
-    assert err.startswith("RuntimeError: seven is not allowed") and out["t7"].attempts == 1
+    err = out["t7"].error    # raised: not retried (by group: run again if its error was lost, as above)
+    assert err.startswith("RuntimeError: seven is not allowed")
+    assert out["t7"].attempts == 1 or (grouped and out["t7"].attempts == 2)
     assert "Traceback (most recent call last)" in err and "in square_or_die" in err
 
 

@@ -270,14 +270,13 @@ class DaskExecutor:
                 finished.wait(POLL_S)
                 finished.clear()
                 done = {f: running.pop(f) for f in [f for f in running if f.done()]}
-                for f in done:
-                    placed.pop(f, None)
+                pinned = {f for f in done if placed.pop(f, None) is not None}
                 # the next tasks go out before the results are fetched and handed to the caller,
                 # who records them: a worker waits for neither (a median of 36 ms a task here
                 # when it did, a seventh of a warm solve beside another)
                 submit()
                 for fut, key in done.items():
-                    outcome = self._collect(fut, key, attempts[key])
+                    outcome = self._collect(fut, key, attempts[key], fut in pinned)
                     fut.release()
                     if outcome is None:          # its worker died: resubmit, first in line
                         queue.appendleft(key)
@@ -293,11 +292,16 @@ class DaskExecutor:
                 self.close()
             raise
 
-    def _collect(self, fut, key: str, attempts: int) -> Outcome | None:
+    def _collect(self, fut, key: str, attempts: int, pinned: bool = False) -> Outcome | None:
         """The task's outcome, or None to run it again: its worker died while running it (up to
         `crash_retries` times), or after it finished and before its result was fetched (the
-        next task goes out first: one that kills its worker at once loses the result held there,
-        which Dask then marks lost and never computes again)."""
+        next task goes out first: one that kills its worker at once loses the result held there).
+        Dask then marks such a future lost and never computes it again; or, for a task `pinned`
+        to its worker (`groups`), sends it back to pending, to be computed on that worker again,
+        which is gone: the scheduler holds it as "no-worker" until a worker of the same address
+        joins, i.e. for good (distributed's own, open behaviour, loose restrictions or not). Either way this
+        run sends it again. A task placed anywhere that went back to pending is Dask's to
+        compute again, and waited for."""
         from concurrent.futures import CancelledError
 
         from distributed import KilledWorker
@@ -307,7 +311,7 @@ class DaskExecutor:
                     returned, value = fut.result(timeout=POLL_S)
                     break
                 except TimeoutError:
-                    if fut.status == "lost":
+                    if fut.status == "lost" or (pinned and fut.status == "pending"):
                         return None
         except KilledWorker as exc:
             if attempts <= self.crash_retries:
