@@ -299,9 +299,9 @@ class DaskExecutor:
         Dask then marks such a future lost and never computes it again; or, for a task `pinned`
         to its worker (`groups`), sends it back to pending, to be computed on that worker again,
         which is gone: the scheduler holds it as "no-worker" until a worker of the same address
-        joins, i.e. for good (distributed's own, open behaviour, loose restrictions or not). Either way this
-        run sends it again. A task placed anywhere that went back to pending is Dask's to
-        compute again, and waited for."""
+        joins, i.e. for good (distributed's own, open behaviour, loose restrictions or not).
+        Either way this run sends it again. A task placed anywhere that went back to pending is
+        Dask's to compute again, and waited for."""
         from concurrent.futures import CancelledError
 
         from distributed import KilledWorker
