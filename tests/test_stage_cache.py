@@ -208,6 +208,7 @@ def test_the_real_cyclists_are_stamped_apart_from_the_cohort(tmp_path):
     assert cohort.up_to_date() is None and cyclists.up_to_date() is not None
     assert _real_cyclists_stage(replace(args, allow=("cadence",)), [("R01", real)]).up_to_date() is None
 
+
 def test_the_real_cyclists_are_handed_over_by_name_without_importing_processing_first(tmp_path):
     """The process that starts the real cyclists hands their processing to their own process by
     name: it imports neither processing nor SciPy for it (a second of CPU before the virtual lab
